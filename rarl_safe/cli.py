@@ -1,0 +1,84 @@
+"""The ``rarl-safe`` command line: one entry point, one subcommand per job."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+
+def _shield_demo(args: argparse.Namespace) -> int:
+    from rarl_safe.platoon import PlatoonConfig, run_platoon
+    from rarl_safe.shield import Scene, Shield, ShieldConfig, ShieldResult
+
+    shield = Shield(ShieldConfig(dt_s=args.dt), backend=args.backend)
+    config = PlatoonConfig(followers=args.vehicles)
+    printed = 0
+
+    def report(step: int, scene: Scene, out: ShieldResult) -> None:
+        nonlocal printed
+        lines = out.explain()
+        if not lines or printed >= args.max_lines:
+            return
+        print(
+            f"t={step * args.dt:6.1f} s  leader {scene.speed_mps[0]:5.2f} m/s  "
+            f"[{out.status}, {out.solve_time_s * 1e6:.0f} us]"
+        )
+        for line in lines:
+            print("   " + line)
+        printed += 1 + len(lines)
+
+    print(
+        f"shield-demo: 1 human leader + {args.vehicles} shielded followers with a careless "
+        f"controller, {args.steps} steps of {args.dt} s, backend {args.backend}, seed {args.seed}"
+    )
+    print("(risk here is a simple inverse-TTC proxy; the leader brakes at the assumed worst case)")
+    stats = run_platoon(shield, config, args.steps, args.seed, on_step=report)
+    if printed >= args.max_lines:
+        print(f"... (further steps not printed; --max-lines {args.max_lines})")
+    print(
+        f"summary: min gap {stats['min_gap_m']:.2f} m, interventions {int(stats['interventions'])}"
+        f", fallback vehicle-steps {int(stats['fallbacks'])}, QP workspace builds "
+        f"{shield.qp_setups}"
+    )
+    collided = stats["min_gap_m"] <= 0.0
+    print("collision!" if collided else "no collision: every gap stayed positive")
+    return 1 if collided else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``rarl-safe`` (exposed for docs and tests)."""
+    parser = argparse.ArgumentParser(
+        prog="rarl-safe",
+        description="Risk-adaptive safety shield for multi-agent RL on autonomous vehicles.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    demo = sub.add_parser(
+        "shield-demo",
+        help="shield a platoon step by step and print what was changed and why",
+        description="A human leader that brakes at random times and shielded followers driven "
+        "by a careless controller; prints every intervention with its reason.",
+    )
+    demo.add_argument("--vehicles", type=int, default=5, help="shielded followers (default 5)")
+    demo.add_argument("--steps", type=int, default=300, help="steps to run (default 300)")
+    demo.add_argument("--dt", type=float, default=0.1, help="step length [s] (default 0.1)")
+    demo.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    demo.add_argument("--backend", default="osqp", help="QP backend (default osqp)")
+    demo.add_argument("--max-lines", type=int, default=60, help="lines of detail to print")
+    demo.set_defaults(handler=_shield_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``rarl-safe`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except (ValueError, ImportError) as err:
+        print(f"rarl-safe {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

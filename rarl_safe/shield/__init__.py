@@ -1,0 +1,8 @@
+"""Risk-adaptive CBF-QP safety shield (see docs/shield.md)."""
+
+from rarl_safe.shield.config import RiskSchedule, ShieldConfig
+from rarl_safe.shield.result import Reason, ShieldResult
+from rarl_safe.shield.scene import OBSTACLE, Scene
+from rarl_safe.shield.shield import Shield
+
+__all__ = ["OBSTACLE", "Reason", "RiskSchedule", "Scene", "Shield", "ShieldConfig", "ShieldResult"]

@@ -1,0 +1,174 @@
+"""Typed configuration of the shield: actuation, risk schedule, solver choices."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rarl_safe._config import config_from_dict
+
+FloatArray = NDArray[np.float64]
+
+#: Emergency braking assumed for an uncontrolled (human) leader when the config
+#: leaves it unset [m/s^2]. Dry-asphalt emergency stops reach about 8 m/s^2.
+DEFAULT_LEADER_BRAKE_MPS2 = 8.0
+
+
+@dataclass(frozen=True)
+class RiskSchedule:
+    """How the safety margins follow a vehicle's posterior risk ``r`` in [0, 1].
+
+    Each margin is interpolated between its value at ``r = 0`` and at ``r = 1``
+    as ``low + (high - low) * r**shape``; margins grow with risk (gap and response
+    time increase, the barrier decay rate decreases), so a riskier vehicle keeps
+    more distance and approaches the boundary of its safe set more slowly.
+    """
+
+    standstill_gap_m: tuple[float, float] = (2.0, 5.0)
+    """Gap kept to the leader at standstill [m], at risk 0 and at risk 1."""
+    response_time_s: tuple[float, float] = (0.5, 1.5)
+    """Response time before braking [s], at risk 0 and 1; must be >= dt_s / 2 (see docs)."""
+    decay_rate: tuple[float, float] = (0.25, 0.05)
+    """Discrete barrier decay rate gamma per step in (0, 1], at risk 0 and 1 (smaller is safer)."""
+    shape: float = 1.0
+    """Exponent p of the interpolation ``r**p`` (1 = linear, > 1 = margins rise late)."""
+
+    def __post_init__(self) -> None:
+        for name in ("standstill_gap_m", "response_time_s", "decay_rate"):
+            pair = getattr(self, name)
+            if len(pair) != 2 or not all(math.isfinite(float(x)) for x in pair):
+                raise ValueError(f"RiskSchedule.{name} must be two finite numbers, got {pair!r}")
+        gap0, gap1 = self.standstill_gap_m
+        if not 0.0 < gap0 <= gap1:
+            raise ValueError(
+                f"RiskSchedule.standstill_gap_m must satisfy 0 < low <= high, got {(gap0, gap1)}"
+            )
+        tau0, tau1 = self.response_time_s
+        if not 0.0 <= tau0 <= tau1:
+            raise ValueError(
+                f"RiskSchedule.response_time_s must satisfy 0 <= low <= high, got {(tau0, tau1)}"
+            )
+        g0, g1 = self.decay_rate
+        if not (0.0 < g1 <= g0 <= 1.0):
+            raise ValueError(
+                "RiskSchedule.decay_rate must satisfy 0 < high-risk value <= low-risk value <= 1, "
+                f"got {(g0, g1)}"
+            )
+        if not (math.isfinite(self.shape) and self.shape > 0.0):
+            raise ValueError(f"RiskSchedule.shape must be a positive number, got {self.shape!r}")
+
+    def _interp(self, pair: tuple[float, float], risk: FloatArray) -> FloatArray:
+        weight = risk if self.shape == 1.0 else risk**self.shape
+        return pair[0] + (pair[1] - pair[0]) * weight
+
+    def standstill_gap(self, risk: ArrayLike) -> FloatArray:
+        """Standstill gap d0(r) [m]."""
+        return self._interp(self.standstill_gap_m, np.asarray(risk, dtype=float))
+
+    def response_time(self, risk: ArrayLike) -> FloatArray:
+        """Response time tau(r) [s]."""
+        return self._interp(self.response_time_s, np.asarray(risk, dtype=float))
+
+    def decay(self, risk: ArrayLike) -> FloatArray:
+        """Barrier decay rate gamma(r) per step."""
+        return self._interp(self.decay_rate, np.asarray(risk, dtype=float))
+
+
+@dataclass(frozen=True)
+class ShieldConfig:
+    """Everything the longitudinal shield assumes about the vehicles and the road."""
+
+    dt_s: float = 0.1
+    """Control step [s]; accelerations are held constant over one step (ballistic update)."""
+    accel_min_mps2: float = -6.0
+    """Most negative acceleration a controlled vehicle can command [m/s^2] (its maximum braking)."""
+    accel_max_mps2: float = 2.5
+    """Largest acceleration a controlled vehicle can command [m/s^2]."""
+    speed_max_mps: float = 40.0
+    """Speed limit of controlled vehicles [m/s]; the shield never commands a speed above it."""
+    leader_brake_mps2: float | None = None
+    """Worst-case braking assumed for any leader [m/s^2], positive. ``None`` means
+    ``max(8.0, -accel_min_mps2)``. Never gentler than the follower's own maximum braking."""
+    allow_speedup: bool = False
+    """May the joint QP raise a vehicle's acceleration above its proposal to make room for a
+    controlled follower? Off by default: the shield then only ever slows vehicles down."""
+    closed_form: bool = True
+    """Solve the QP in closed form where its structure allows (vectorised): without speed-up
+    by the monotone sweep to its greatest feasible point; with speed-up, vehicles whose rows
+    couple no other controlled vehicle. ``False`` sends every controlled vehicle to the QP."""
+    sweep_limit: int = 64
+    """Most monotone sweeps of the closed-form path before the QP decides (a chain of k
+    controlled vehicles, each following the next, settles in k + 1 sweeps)."""
+    qp_margin_mps2: float = 1e-6
+    """Rows sent to the QP are tightened by this much [m/s^2] (never past the fallback) so that a
+    solver tolerance cannot leave the answer on the wrong side of a barrier row."""
+    check_tol_mps2: float = 1e-7
+    """Tolerance of the final check of every answer against the exact rows [m/s^2]; an answer
+    that violates a row by more than this is replaced by the fallback."""
+    repair_tol_mps2: float = 1e-4
+    """A solver answer that misses rows by at most this [m/s^2] is repaired by lowering the
+    followers concerned (then checked again); a larger miss means fallback."""
+    risk: RiskSchedule = field(default_factory=RiskSchedule)
+    """The risk schedule of the margins."""
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "accel_min_mps2", "accel_max_mps2", "speed_max_mps"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(f"ShieldConfig.{name} must be a finite number, got {value!r}")
+        if self.dt_s <= 0.0:
+            raise ValueError(f"ShieldConfig.dt_s must be positive, got {self.dt_s}")
+        if self.accel_min_mps2 >= 0.0:
+            raise ValueError(
+                f"ShieldConfig.accel_min_mps2 must be negative (braking), got {self.accel_min_mps2}"
+            )
+        if self.accel_max_mps2 < 0.0:
+            raise ValueError(f"ShieldConfig.accel_max_mps2 must be >= 0, got {self.accel_max_mps2}")
+        if self.speed_max_mps <= 0.0:
+            raise ValueError(
+                f"ShieldConfig.speed_max_mps must be positive, got {self.speed_max_mps}"
+            )
+        if self.leader_brake_mps2 is not None:
+            lb = self.leader_brake_mps2
+            if not math.isfinite(lb) or lb < -self.accel_min_mps2:
+                raise ValueError(
+                    f"ShieldConfig.leader_brake_mps2={lb!r} is gentler than the follower's maximum "
+                    f"braking {-self.accel_min_mps2}; the guarantee needs leader_brake_mps2 >= "
+                    f"{-self.accel_min_mps2}"
+                )
+        if self.risk.response_time_s[0] < 0.5 * self.dt_s:
+            raise ValueError(
+                f"RiskSchedule.response_time_s low value {self.risk.response_time_s[0]} s is "
+                f"below dt_s / 2 = {0.5 * self.dt_s} s, which the fallback guarantee needs "
+                "(docs/shield.md)"
+            )
+        if not (isinstance(self.sweep_limit, int) and self.sweep_limit >= 1):
+            raise ValueError(
+                f"ShieldConfig.sweep_limit must be an int >= 1, got {self.sweep_limit!r}"
+            )
+        for name in ("qp_margin_mps2", "check_tol_mps2", "repair_tol_mps2"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"ShieldConfig.{name} must be >= 0, got {value!r}")
+
+    @property
+    def brake_mps2(self) -> float:
+        """The follower's maximum braking B_F = -accel_min_mps2 [m/s^2], positive."""
+        return -self.accel_min_mps2
+
+    @property
+    def leader_brake(self) -> float:
+        """Resolved worst-case leader braking B_L [m/s^2], positive."""
+        if self.leader_brake_mps2 is None:
+            return max(DEFAULT_LEADER_BRAKE_MPS2, self.brake_mps2)
+        return float(self.leader_brake_mps2)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ShieldConfig:
+        """Build from plain data (e.g. a TOML table); unknown keys are rejected."""
+        return config_from_dict(cls, values)

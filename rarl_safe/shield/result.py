@@ -1,0 +1,154 @@
+"""What the shield returns: the safe action, what it changed and why."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.shield.barrier import Rows, RowSet
+from rarl_safe.shield.scene import Scene
+from solvers import Solution
+
+_TOL = 1e-9
+
+
+class Reason(enum.IntEnum):
+    """Why a controlled vehicle's command differs (or not) from its proposal."""
+
+    UNCHANGED = 0
+    """Proposal returned as is (also: uncontrolled vehicle)."""
+    ACTUATION = 1
+    """Only clipped to the actuation interval (bounds, speed >= 0, speed limit)."""
+    BARRIER = 2
+    """Lowered to keep a barrier row (``binding_pair`` names the relation)."""
+    SPEEDUP = 3
+    """Raised above its proposal so that a controlled follower keeps its barrier."""
+    RECOVERING = 4
+    """A relation started outside the safe set; the barrier is driven back up."""
+    FALLBACK = 5
+    """The QP was infeasible, failed or gave an answer that broke a row: maximum braking."""
+
+
+@dataclass(frozen=True)
+class ShieldResult:
+    """Output of :meth:`Shield.filter`; arrays are (N,) unless said otherwise.
+
+    The explanation fields (``reason``, ``binding_pair``, ``barrier_m``, ...) are
+    computed on first access, so the control loop pays only for what it reads.
+    """
+
+    scene: Scene
+    """The scene that was filtered."""
+    accel_mps2: NDArray[np.float64]
+    """Safe acceleration command [m/s^2]; 0.0 for uncontrolled vehicles. Never NaN, always
+    inside the actuation interval."""
+    proposal_mps2: NDArray[np.float64]
+    """The proposal as given (0.0 for uncontrolled vehicles)."""
+    clipped_mps2: NDArray[np.float64]
+    """The proposal clipped to the actuation interval (what the QP stays closest to)."""
+    intervened: NDArray[np.bool_]
+    """The command differs from the proposal."""
+    fallback: NDArray[np.bool_]
+    """The vehicle brakes at its maximum because the QP could not be trusted."""
+    status: str
+    """"unchanged" (the proposal was safe), "closed_form", "qp" or "fallback"."""
+    solve_time_s: float
+    """Wall time of the whole filter call [s]."""
+    qp_solution: Solution | None = None
+    """The solver's answer when a QP was solved."""
+    rowset: RowSet | None = field(default=None, repr=False)
+    """The linear rows the answer satisfies (for inspection and tests)."""
+
+    @property
+    def rows(self) -> Rows | None:
+        """The barrier rows, or None when the scene had none."""
+        return None if self.rowset is None else self.rowset.rows
+
+    @cached_property
+    def barrier_m(self) -> NDArray[np.float64]:
+        """(M,) barrier h of each relation before the step [m] (nan: uncontrolled follower)."""
+        if self.rowset is None:
+            return np.full(self.scene.n_pairs, np.nan)
+        return self.rowset.barrier_m(self.scene.n_pairs)
+
+    @cached_property
+    def required_gap_m(self) -> NDArray[np.float64]:
+        """(M,) d_safe of each relation [m] (nan: uncontrolled follower)."""
+        return self.scene.gap_m - self.barrier_m
+
+    @cached_property
+    def recovering(self) -> NDArray[np.bool_]:
+        """The vehicle follows a relation that started outside its safe set."""
+        out = np.zeros(self.scene.n_vehicles, dtype=bool)
+        unsafe = self.barrier_m < 0.0
+        out[self.scene.pairs[unsafe, 0]] = True
+        return out
+
+    @cached_property
+    def reason(self) -> NDArray[np.int8]:
+        """A :class:`Reason` code per vehicle."""
+        ctrl = self.scene.controlled
+        reason = np.zeros(self.scene.n_vehicles, dtype=np.int8)
+        reason[self.intervened] = Reason.ACTUATION
+        lowered = ctrl & (self.accel_mps2 < self.clipped_mps2 - _TOL)
+        reason[lowered] = Reason.BARRIER
+        reason[ctrl & (self.accel_mps2 > self.clipped_mps2 + _TOL)] = Reason.SPEEDUP
+        reason[lowered & self.recovering] = Reason.RECOVERING
+        reason[self.fallback] = Reason.FALLBACK
+        return reason
+
+    @cached_property
+    def binding_pair(self) -> NDArray[np.int64]:
+        """Index into ``scene.pairs`` of the relation that limited the vehicle most, or -1."""
+        n = self.scene.n_vehicles
+        out = np.full(n, -1, dtype=np.int64)
+        rows = self.rows
+        if rows is None or rows.size == 0:
+            return out
+        slack = -rows.violation(self.accel_mps2)
+        # A vehicle sped up for its follower is limited by the row in which it leads.
+        who = np.where(self.reason[rows.follower] >= Reason.BARRIER, rows.follower, -1)
+        lead_rows = rows.leader >= 0
+        who_lead = np.where(lead_rows, rows.leader, -1)
+        sped = self.reason[np.maximum(who_lead, 0)] == Reason.SPEEDUP
+        who = np.where(lead_rows & sped, who_lead, who)
+        keep = who >= 0
+        order = np.lexsort((slack[keep], who[keep]))
+        owner = who[keep][order]
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = owner[1:] != owner[:-1]
+        out[owner[first]] = rows.pair[keep][order][first]
+        return out
+
+    def explain(self, *, only_changed: bool = True) -> list[str]:
+        """One line per controlled vehicle (by default: per changed one) saying what and why."""
+        scene = self.scene
+        lines = []
+        for i in np.flatnonzero(scene.controlled):
+            if only_changed and not self.intervened[i]:
+                continue
+            code = Reason(int(self.reason[i]))
+            line = (
+                f"vehicle {scene.name(int(i))}: proposed {self.proposal_mps2[i]:+.2f} -> "
+                f"{self.accel_mps2[i]:+.2f} m/s^2 [{code.name.lower()}]"
+            )
+            k = int(self.binding_pair[i])
+            if k >= 0:
+                follower, leader = (int(x) for x in scene.pairs[k])
+                other = (
+                    f"follower {scene.name(follower)}"
+                    if follower != i
+                    else "obstacle"
+                    if leader < 0
+                    else f"leader {scene.name(leader)}"
+                )
+                line += (
+                    f" vs {other}: gap {scene.gap_m[k]:.2f} m, required "
+                    f"{self.required_gap_m[k]:.2f} m, barrier {self.barrier_m[k]:+.2f} m"
+                )
+            lines.append(line)
+        return lines

@@ -1,0 +1,273 @@
+"""The risk-adaptive longitudinal shield: ``Shield.filter``."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rarl_safe.shield import barrier
+from rarl_safe.shield._fast import any_true, clip, indices, with_false, with_zero
+from rarl_safe.shield.config import ShieldConfig
+from rarl_safe.shield.joint_qp import JointQP
+from rarl_safe.shield.result import ShieldResult
+from rarl_safe.shield.scene import Scene
+from solvers import QPSolver, Solution
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+class Shield:
+    """Filters proposed accelerations of many vehicles through one joint CBF-QP.
+
+    The QP (docs/shield.md) is solved in closed form where its structure allows:
+    without speed-up its optimum is the greatest feasible point, reached by a
+    monotone sweep; otherwise the vehicles coupled by rows go to one QP on a
+    persistent solver workspace. Every answer is checked against the exact rows;
+    anything infeasible, failed or wrong is replaced by maximum braking, which is
+    proven to satisfy every row on the safe set.
+    """
+
+    def __init__(
+        self,
+        config: ShieldConfig | None = None,
+        backend: str = "osqp",
+        solver_settings: dict[str, Any] | None = None,
+    ) -> None:
+        self.config = config if config is not None else ShieldConfig()
+        self.backend = backend
+        # The shield checks (and if need be repairs) every answer against the exact rows
+        # itself, at check_tol_mps2; the solver's own acceptance test only has to reject
+        # answers too far off to repair.
+        settings = {"primal_tol": self.config.repair_tol_mps2, **(solver_settings or {})}
+        self._qp = JointQP(backend, settings)
+
+    @property
+    def solver(self) -> QPSolver:
+        """The persistent QP solver of the joint QP (its ``state`` is the last QP solved)."""
+        return self._qp.solver
+
+    @property
+    def qp_setups(self) -> int:
+        """How many times the QP workspace was built (once per sparsity pattern)."""
+        return self._qp.setups
+
+    def required_gap_m(
+        self, follower_speed_mps: ArrayLike, leader_speed_mps: ArrayLike, risk: ArrayLike
+    ) -> FloatArray:
+        """d_safe(v_follower, v_leader; risk) [m], vectorised."""
+        return barrier.required_gap_m(follower_speed_mps, leader_speed_mps, risk, self.config)
+
+    def filter(
+        self,
+        scene: Scene,
+        *,
+        accel_mps2: ArrayLike,
+        risk: ArrayLike,
+        weight: ArrayLike | None = None,
+    ) -> ShieldResult:
+        """Return the safe accelerations closest (weighted) to the proposal.
+
+        ``accel_mps2`` and ``risk`` are (N,); entries of uncontrolled vehicles are
+        ignored. ``weight`` (N,) > 0 weighs each vehicle's squared change (default 1);
+        it matters only when the QP may speed vehicles up (``allow_speedup``).
+        """
+        start = time.perf_counter()
+        cfg = self.config
+        n = scene.n_vehicles
+        ctrl = scene.controlled
+        proposal = _vector(accel_mps2, n, "accel_mps2", ctrl, scene)
+        risk_v = _vector(risk, n, "risk", ctrl, scene)
+        if any_true((risk_v < 0.0) | (risk_v > 1.0)):
+            bad = ctrl & ((risk_v < 0.0) | (risk_v > 1.0))
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"risk[{i}] = {float(risk_v[i])} (vehicle {scene.name(i)}) is outside [0, 1]"
+                )
+        w = None if weight is None else _vector(weight, n, "weight", ctrl, scene)
+        if w is not None and (ctrl & (w <= 0.0)).any():
+            i = int(np.flatnonzero(ctrl & (w <= 0.0))[0])
+            raise ValueError(f"weight[{i}] = {float(w[i])} (vehicle {scene.name(i)}) must be > 0")
+
+        a_lo, a_hi = barrier.actuation_interval(scene.speed_mps, cfg)
+        proposal = np.where(ctrl, proposal, 0.0)
+        clipped = clip(proposal, a_lo, a_hi)
+        clipped[~ctrl] = 0.0
+        joint = ctrl[scene.pairs[:, 0]] & with_false(ctrl)[scene.pairs[:, 1]]
+        rowset = barrier.build_rows(scene, risk_v, a_lo, a_hi, joint, cfg)
+        rows = rowset.rows
+
+        accel, status = clipped, "unchanged"
+        fallback = np.zeros(n, dtype=bool)
+        solution: Solution | None = None
+        if rows.size and rows.violation(clipped).max() > cfg.check_tol_mps2:
+            upper = a_hi if cfg.allow_speedup else np.maximum(clipped, a_lo)
+            settled = None
+            if cfg.closed_form and not cfg.allow_speedup:
+                settled = _greatest_feasible(clipped, a_lo, rows, cfg.sweep_limit)
+            if settled is not None:
+                accel, status = settled, "closed_form"
+            else:
+                accel, solution, fallback, status = self._solve(clipped, upper, a_lo, ctrl, rows, w)
+            accel = _repair(accel, rows, a_lo, cfg)
+            broken = rows.violation(accel) > cfg.check_tol_mps2
+            if any_true(broken):
+                fallback |= _component(broken, rows, n)
+                accel = np.where(fallback, a_lo, accel)
+                status = "fallback"
+            accel = np.where(ctrl, clip(accel, a_lo, a_hi), 0.0)
+        return ShieldResult(
+            scene=scene,
+            accel_mps2=accel,
+            proposal_mps2=proposal,
+            clipped_mps2=clipped,
+            intervened=ctrl & (np.abs(accel - proposal) > 1e-9),
+            fallback=fallback,
+            status=status,
+            solve_time_s=time.perf_counter() - start,
+            qp_solution=solution,
+            rowset=rowset,
+        )
+
+    def _solve(
+        self,
+        clipped: FloatArray,
+        upper: FloatArray,
+        a_lo: FloatArray,
+        ctrl: BoolArray,
+        rows: barrier.Rows,
+        weight: FloatArray | None,
+    ) -> tuple[FloatArray, Solution | None, BoolArray, str]:
+        """Closed form for uncoupled vehicles, the joint QP for coupled ones."""
+        n = clipped.shape[0]
+        coupled = rows.leader >= 0
+        if self.config.closed_form:
+            in_qp = np.zeros(n, dtype=bool)
+            in_qp[rows.follower[coupled]] = True
+            in_qp[rows.leader[coupled]] = True
+        else:
+            in_qp = ctrl.copy()
+        limit = upper.copy()
+        single = ~in_qp[rows.follower]
+        np.minimum.at(limit, rows.follower[single], rows.bound[single])
+        accel = np.where(in_qp, clipped, np.maximum(np.minimum(clipped, limit), a_lo))
+        # Presolve: a vehicle whose interval is a point (standing still, proposing to brake)
+        # is no decision variable; a degenerate box trips interior-point solvers.
+        fixed = in_qp & (upper <= a_lo)
+        if any_true(fixed):
+            accel[fixed] = a_lo[fixed]
+            in_qp &= ~fixed
+        qp_rows = in_qp[rows.follower]
+        fallback = np.zeros(n, dtype=bool)
+        idx = indices(in_qp)
+        if idx.size == 0:
+            return accel, None, fallback, "closed_form"
+        local = np.full(n + 1, -1, dtype=np.int64)
+        local[idx] = np.arange(idx.size)
+        leader = rows.leader[qp_rows]
+        kappa = rows.kappa[qp_rows]
+        # A fixed leader's term is a constant of the row.
+        lead_fixed = fixed[leader] & (leader >= 0)
+        bound = rows.bound[qp_rows] + np.where(lead_fixed, kappa * with_zero(a_lo)[leader], 0.0)
+        leader = np.where(lead_fixed, -1, leader)
+        kappa = np.where(lead_fixed, 0.0, kappa)
+        # Tighten against solver tolerance, but never past the joint fallback.
+        at_fallback = a_lo[rows.follower[qp_rows]] - kappa * with_zero(a_lo)[leader]
+        bound_qp = np.maximum(bound - self.config.qp_margin_mps2, at_fallback)
+        w = np.ones(idx.size) if weight is None else weight[idx]
+        solution = self._qp.solve(
+            clipped[idx],
+            w,
+            a_lo[idx],
+            upper[idx],
+            local[rows.follower[qp_rows]],
+            local[leader],
+            kappa,
+            bound_qp,
+        )
+        if solution.x is None or not np.all(np.isfinite(solution.x)):
+            fallback[idx] = True
+            accel[idx] = a_lo[idx]
+            return accel, solution, fallback, "fallback"
+        accel[idx] = clip(solution.x, a_lo[idx], upper[idx])
+        return accel, solution, fallback, "qp"
+
+
+def _greatest_feasible(
+    clipped: FloatArray, a_lo: FloatArray, rows: barrier.Rows, sweep_limit: int
+) -> FloatArray | None:
+    """The greatest point of {a_lo <= a <= clipped, rows}, or None if sweeps do not settle.
+
+    Every row reads ``a_f <= bound + kappa a_l`` with ``kappa >= 0``, so the feasible set is
+    closed under componentwise max and its greatest element is the QP's optimum for any
+    weights. Sweeping down from the proposal reaches it exactly after (longest chain of
+    controlled vehicles + 1) sweeps; a cycle of controlled vehicles may need more, and then
+    the QP decides.
+    """
+    accel = clipped
+    for _ in range(sweep_limit):
+        limit = clipped.copy()
+        np.minimum.at(limit, rows.follower, rows.bound + rows.kappa * with_zero(accel)[rows.leader])
+        new = np.maximum(limit, a_lo)
+        if np.array_equal(new, accel):
+            return new
+        accel = new
+    return None
+
+
+def _repair(
+    accel: FloatArray, rows: barrier.Rows, a_lo: FloatArray, cfg: ShieldConfig, sweeps: int = 50
+) -> FloatArray:
+    """Lower followers whose rows an answer misses by at most ``repair_tol_mps2``.
+
+    Solvers stop at a tolerance (and OSQP's polishing fails on degenerate corners,
+    e.g. every vehicle at maximum braking). Lowering a follower only tightens rows
+    in which it leads, so a few vectorised sweeps settle; the result is checked
+    again afterwards, and anything left broken falls back.
+    """
+    viol = rows.violation(accel)
+    worst = viol.max()
+    if worst <= cfg.check_tol_mps2 or worst > cfg.repair_tol_mps2:
+        return accel
+    for _ in range(sweeps):
+        bad = viol > cfg.check_tol_mps2
+        if not any_true(bad):
+            break
+        lead = with_zero(accel)[rows.leader]
+        limit = accel.copy()
+        np.minimum.at(limit, rows.follower[bad], (rows.bound + rows.kappa * lead)[bad])
+        accel = np.maximum(limit, a_lo)
+        viol = rows.violation(accel)
+    return accel
+
+
+def _component(broken: BoolArray, rows: barrier.Rows, n: int) -> BoolArray:
+    """Vehicles connected (through jointly decided rows) to a broken row."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    coupled = rows.leader >= 0
+    graph = coo_matrix(
+        (np.ones(int(coupled.sum())), (rows.follower[coupled], rows.leader[coupled])),
+        shape=(n, n),
+    )
+    _, labels = connected_components(graph, directed=False)
+    return np.isin(labels, np.unique(labels[rows.follower[broken]]))
+
+
+def _vector(values: ArrayLike, n: int, name: str, check: BoolArray, scene: Scene) -> FloatArray:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) like the scene, got {arr.shape}")
+    if np.count_nonzero(np.isfinite(arr)) != n:
+        bad = check & ~np.isfinite(arr)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"{name}[{i}] = {float(arr[i])} (controlled vehicle {scene.name(i)}) must be finite"
+            )
+    return arr
