@@ -6,8 +6,13 @@ ratios of interest are printed and written to JSON:
 
 - at N=1000, OSQP-backed ``filter`` / bare OSQP update+solve (target <= 1.5),
 - at N=1000, cvxpy parametrised solve / OSQP-backed ``filter`` (target >= 4),
-- at N=20, ``filter`` in microseconds (compare with one libsumo step of a medium
-  highway, about 170 us on these machines).
+- at N=20, ``filter`` in microseconds against one libsumo step of the medium
+  highway, measured in the same run when the scenarios package provides it,
+- the share of controlled vehicles the joint QP raises above their proposal when
+  ``allow_speedup`` is on.
+
+"filter default" is the default configuration (exact closed form, no solver); "QP
+path" forces every controlled vehicle through the backend's QP (``closed_form=False``).
 
 Usage: python benchmarks/shield_latency.py [--sizes 10 20 100 1000 10000] [--out FILE]
 """
@@ -26,12 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from rarl_safe.shield import Scene, Shield, ShieldConfig, ShieldResult
+from rarl_safe.shield import Reason, Scene, Shield, ShieldConfig, ShieldResult
 from rarl_safe.shield.barrier import required_gap_m
 from solvers import available_backends
 
 CFG = ShieldConfig()
 QP_CFG = ShieldConfig(closed_form=False)  # every controlled vehicle through the backend's QP
+SPEEDUP_CFG = ShieldConfig(allow_speedup=True)
 DENSE_BACKENDS = {"daqp": 1000}  # dense solvers: largest N worth trying (memory is O(N^2))
 SLOW_LIMIT_S = 2.0  # a backend slower than this per call is not tried at larger N
 
@@ -123,6 +129,10 @@ def bench_size(
     row: dict[str, Any] = {"n_vehicles": n, "n_pairs": scene.n_pairs, "reps": reps}
     t, out = _filter_time(Shield(CFG), scenes, proposals, risk, reps)
     row["filter_default_s"], row["status_default"] = t, out.status
+    joint = Shield(SPEEDUP_CFG).filter(scenes[0], accel_mps2=proposals[0], risk=risk)
+    row["speedup_share_of_controlled"] = float(
+        np.mean(joint.reason[scene.controlled] == Reason.SPEEDUP)
+    )
     for name in backends:
         if n > limits.get(name, n):
             row[f"filter_qp_{name}_s"] = None

@@ -48,6 +48,8 @@ class ShieldResult:
     inside the actuation interval."""
     proposal_mps2: NDArray[np.float64]
     """The proposal as given (0.0 for uncontrolled vehicles)."""
+    risk: NDArray[np.float64]
+    """The risk each vehicle's margins were scheduled with."""
     clipped_mps2: NDArray[np.float64]
     """The proposal clipped to the actuation interval (what the QP stays closest to)."""
     intervened: NDArray[np.bool_]
@@ -134,7 +136,7 @@ class ShieldResult:
             code = Reason(int(self.reason[i]))
             line = (
                 f"vehicle {scene.name(int(i))}: proposed {self.proposal_mps2[i]:+.2f} -> "
-                f"{self.accel_mps2[i]:+.2f} m/s^2 [{code.name.lower()}]"
+                f"{self.accel_mps2[i]:+.2f} m/s^2 [{code.name.lower()}, risk {self.risk[i]:.2f}]"
             )
             k = int(self.binding_pair[i])
             if k >= 0:

@@ -124,6 +124,7 @@ class Shield:
             scene=scene,
             accel_mps2=accel,
             proposal_mps2=proposal,
+            risk=risk_v,
             clipped_mps2=clipped,
             intervened=ctrl & (np.abs(accel - proposal) > 1e-9),
             fallback=fallback,
@@ -213,7 +214,7 @@ def _greatest_feasible(
         limit = clipped.copy()
         np.minimum.at(limit, rows.follower, rows.bound + rows.kappa * with_zero(accel)[rows.leader])
         new = np.maximum(limit, a_lo)
-        if np.array_equal(new, accel):
+        if not np.count_nonzero(new != accel):  # settled (exactly, on a chain)
             return new
         accel = new
     return None
