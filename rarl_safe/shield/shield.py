@@ -113,13 +113,16 @@ class Shield:
                 accel, status = settled, "closed_form"
             else:
                 accel, solution, fallback, status = self._solve(clipped, upper, a_lo, ctrl, rows, w)
-            accel = _repair(accel, rows, a_lo, cfg)
-            broken = rows.violation(accel) > cfg.check_tol_mps2
-            if any_true(broken):
-                fallback |= _component(broken, rows, n)
-                accel = np.where(fallback, a_lo, accel)
-                status = "fallback"
-            accel = np.where(ctrl, clip(accel, a_lo, a_hi), 0.0)
+            viol = rows.violation(accel)
+            if viol.max() > cfg.check_tol_mps2:
+                accel = _repair(accel, viol, rows, a_lo, cfg)
+                broken = rows.violation(accel) > cfg.check_tol_mps2
+                if any_true(broken):
+                    fallback |= _component(broken, rows, n)
+                    accel = np.where(fallback, a_lo, accel)
+                    status = "fallback"
+            if settled is None:
+                accel = np.where(ctrl, clip(accel, a_lo, a_hi), 0.0)
         return ShieldResult(
             scene=scene,
             accel_mps2=accel,
@@ -221,7 +224,12 @@ def _greatest_feasible(
 
 
 def _repair(
-    accel: FloatArray, rows: barrier.Rows, a_lo: FloatArray, cfg: ShieldConfig, sweeps: int = 50
+    accel: FloatArray,
+    viol: FloatArray,
+    rows: barrier.Rows,
+    a_lo: FloatArray,
+    cfg: ShieldConfig,
+    sweeps: int = 50,
 ) -> FloatArray:
     """Lower followers whose rows an answer misses by at most ``repair_tol_mps2``.
 
@@ -230,10 +238,8 @@ def _repair(
     in which it leads, so a few vectorised sweeps settle; the result is checked
     again afterwards, and anything left broken falls back.
     """
-    viol = rows.violation(accel)
-    worst = viol.max()
-    if worst <= cfg.check_tol_mps2 or worst > cfg.repair_tol_mps2:
-        return accel
+    if viol.max() > cfg.repair_tol_mps2:
+        return accel  # too far off to be a tolerance effect: the caller falls back
     for _ in range(sweeps):
         bad = viol > cfg.check_tol_mps2
         if not any_true(bad):
