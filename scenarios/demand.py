@@ -1,0 +1,113 @@
+"""Seeded demand: explicit vehicles (Poisson arrivals per entry) and pedestrians as SUMO XML.
+
+All randomness comes from one ``np.random.Generator``: arrival times, routes, which vehicles
+are AVs (``av_share``) or trucks (``truck_share`` of the humans), and which human profile each
+human gets. SUMO's own ``--seed`` (driver imperfection, departure speed deviation) is drawn
+from the same generator by the bridge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from scenarios.drivers import VType, av_type, human_profiles, truck_type
+from scenarios.registry import ScenarioSpec
+
+
+@dataclass(frozen=True)
+class DemandConfig:
+    demand: str = "medium"
+    av_share: float = 0.3
+    truck_share: float = 0.1
+    duration_s: float = 3600.0
+    n_profiles: int = 6
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.av_share <= 1.0:
+            raise ValueError("av_share must be in [0, 1]")
+        if not 0.0 <= self.truck_share <= 1.0:
+            raise ValueError("truck_share must be in [0, 1]")
+        if self.duration_s <= 0:
+            raise ValueError("duration_s must be positive")
+
+
+@dataclass(frozen=True)
+class DemandSample:
+    """The drawn demand: vehicles sorted by departure, and pedestrians."""
+
+    vtypes: list[VType]
+    vehicles: list[tuple[str, float, str, str]]  # (id, depart_s, route id, vtype id)
+    persons: list[tuple[str, float, str, str]]  # (id, depart_s, from edge, to edge)
+
+    @property
+    def n_av(self) -> int:
+        return sum(1 for v in self.vehicles if v[3] == "av")
+
+
+def _poisson_times(rng: np.random.Generator, rate_per_s: float, duration_s: float) -> np.ndarray:
+    if rate_per_s <= 0:
+        return np.zeros(0)
+    n = int(rng.poisson(rate_per_s * duration_s))
+    return np.sort(rng.uniform(0.0, duration_s, n))
+
+
+def sample_demand(spec: ScenarioSpec, cfg: DemandConfig, rng: np.random.Generator) -> DemandSample:
+    """Draw the vehicles and pedestrians of one episode."""
+    humans = human_profiles(rng, cfg.n_profiles)
+    vtypes = [*humans, truck_type(), av_type()]
+    vehicles: list[tuple[str, float, str, str]] = []
+    for entry, vph in spec.vph(cfg.demand).items():
+        routes = [r for r in spec.routes if r.entry == entry]
+        shares = np.array([r.share for r in routes], dtype=float)
+        shares /= shares.sum()
+        times = _poisson_times(rng, vph / 3600.0, cfg.duration_s)
+        n = times.size
+        route_idx = rng.choice(len(routes), size=n, p=shares)
+        is_av = rng.random(n) < cfg.av_share
+        is_truck = rng.random(n) < cfg.truck_share
+        profile = rng.integers(0, len(humans), n)
+        for k in range(n):
+            if is_av[k]:
+                vt = "av"
+            elif is_truck[k]:
+                vt = "truck"
+            else:
+                vt = humans[int(profile[k])].id
+            vehicles.append((f"{entry}.{k}", float(times[k]), routes[int(route_idx[k])].id, vt))
+    vehicles.sort(key=lambda v: (v[1], v[0]))
+    persons: list[tuple[str, float, str, str]] = []
+    pph = spec.pedestrian_pph.get(cfg.demand, 0.0)
+    if spec.walks and pph > 0:
+        times = _poisson_times(rng, pph / 3600.0, cfg.duration_s)
+        w = np.array([x.share for x in spec.walks], dtype=float)
+        idx = rng.choice(len(spec.walks), size=times.size, p=w / w.sum())
+        for k in range(times.size):
+            walk = spec.walks[int(idx[k])]
+            persons.append((f"p.{k}", float(times[k]), walk.from_edge, walk.to_edge))
+    return DemandSample(vtypes, vehicles, persons)
+
+
+def route_xml(spec: ScenarioSpec, sample: DemandSample) -> str:
+    """The ``.rou.xml`` text of a drawn demand (vehicles and persons merged by departure)."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
+    lines += [vt.xml() for vt in sample.vtypes]
+    lines += [f'    <route id="{r.id}" edges="{" ".join(r.edges)}"/>' for r in spec.routes]
+    items: list[tuple[float, str]] = []
+    for vid, t, rid, vt in sample.vehicles:
+        items.append((t, f'    <vehicle id="{vid}" type="{vt}" route="{rid}" depart="{t:.2f}" '
+                         'departLane="best" departSpeed="max" departPos="base"/>'))
+    for pid, t, src, dst in sample.persons:
+        items.append((t, f'    <person id="{pid}" depart="{t:.2f}" departPos="random">'
+                         f'<walk from="{src}" to="{dst}" arrivalPos="random"/></person>'))
+    items.sort(key=lambda x: x[0])
+    lines += [s for _, s in items]
+    lines.append("</routes>")
+    return "\n".join(lines) + "\n"
+
+
+def write_routes(spec: ScenarioSpec, sample: DemandSample, path: Path) -> Path:
+    path.write_text(route_xml(spec, sample))
+    return path

@@ -1,0 +1,192 @@
+"""Junction obstacles for controlled vehicles: occupied crossings and conflict points.
+
+Each vehicle near a junction is mapped to its junction path (the internal lane it is on, or the
+one it will take: first entry of ``vehicle.getNextLinks``) and ``d0``, the distance from its front
+bumper to the start of that path (negative once inside). With the precomputed offsets of
+:mod:`scenarios.sumo.netinfo`, distances to crossings and conflict points are plain sums.
+
+A controlled vehicle *yields* at a conflict (and gets a leader -1 obstacle ``CONFLICT_MARGIN_M``
+before the point). A vehicle *covers* the point when its front is less than ``AT_POINT_M``
+before it (and its rear not past it).
+- both inside the junction: if exactly one covers the point, that one goes (it must clear it);
+  else never for a human foe stopped (below ``STOPPED_MPS``) short of the point (it is
+  waiting, e.g. a left turner); else when the foe's link had priority and the ego's had not;
+  else when the foe entered first, then when it is closer, then by index; so two vehicles
+  never wait for each other;
+- ego outside, foe inside: when the foe covers the point (then the obstacle is the stop line:
+  do not enter) or reaches it before the ego could clear it plus ``yield_horizon_s``;
+- both outside: when the ego's link has no priority (SUMO's link state: minor green,
+  roundabout entry, ...) and the same gap-acceptance test fails;
+- never when the ego is inside and the foe outside, nor when the foe follows the ego (its
+  leader is the ego: they have merged).
+The ego's arrival time assumes it accelerates at ``EGO_ACCEL`` from its current speed; the
+foe's assumes constant speed.
+
+Paths from the same incoming lane share their start: while a vehicle ahead on such a diverging
+path (any lane of its chain) has not moved its rear to where the paths are
+``netinfo.DIVERGE_WIDTH_M`` apart, it is a leader (vehicle row).
+
+Keep clear: a controlled vehicle outside a junction gets an obstacle at the start of its path
+(the stop line) when the lane its path leads to has a slow vehicle (below 4 x ``STOPPED_MPS``)
+whose rear is less than the ego's length + ``KEEP_CLEAR_GAP_M`` from the lane's start.
+
+A pedestrian crossing is an obstacle when a person on it is within ``PED_WINDOW_M`` (along the
+crossing) of the point where the vehicle's path crosses it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from scenarios.sumo.context import ObstacleKind
+from scenarios.sumo.netinfo import NetInfo
+from scenarios.sumo.scene import VAR_LANE_ID, VAR_LANEPOSITION, ObstacleRows, _f, _i2
+
+CONFLICT_MARGIN_M = 4.0
+AT_POINT_M = 2.5
+EGO_ACCEL = 2.0
+PED_WINDOW_M = 4.0
+STOPPED_MPS = 0.5
+KEEP_CLEAR_GAP_M = 3.0
+
+
+def _arrival_s(dist: np.ndarray, v: np.ndarray, a: float) -> np.ndarray:
+    """Time to cover ``dist`` from speed ``v`` at constant acceleration ``a`` > 0."""
+    d = np.maximum(dist, 0.0)
+    return (-v + np.sqrt(v * v + 2.0 * a * d)) / a
+
+
+def junction_rows(
+    sumo: Any,
+    net: NetInfo,
+    ids: list[str],
+    subs: dict[str, dict[int, Any]],
+    controlled: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    rows: ObstacleRows,
+    lookahead_m: float,
+    yield_horizon_s: float,
+    approach_lanes: frozenset[str],
+    entered: dict[str, tuple[float, bool]],
+    time_s: float,
+    following: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """Add pedestrian, diverging-leader and conflict rows; return the conflict arrays.
+
+    ``entered`` maps vehicle id -> (time it entered its junction, or inf while approaching;
+    whether its link had priority), kept across steps by the caller and updated here.
+    ``following`` (F, 2) holds the [follower, leader] rows found so far: a controlled vehicle
+    never yields to a foe that follows it."""
+    n = len(ids)
+    code = np.full(n, -1, dtype=np.int64)
+    d0 = np.full(n, np.inf)
+    prio = np.ones(n, dtype=bool)
+    t_in = np.full(n, np.inf)
+    pidx = net.path_index
+    for i, vid in enumerate(ids):
+        sub = subs[vid]
+        lane, pos = sub[VAR_LANE_ID], float(sub[VAR_LANEPOSITION])
+        if lane in pidx:
+            t0, p0 = entered.get(vid, (np.inf, True))
+            if t0 == np.inf:
+                entered[vid] = (time_s, p0)
+            t_in[i], prio[i] = entered[vid]
+            code[i], d0[i] = pidx[lane], -pos
+        elif lane in approach_lanes and net.lane_length[lane] - pos < lookahead_m:
+            links = sumo.vehicle.getNextLinks(vid)
+            if not links or links[0][4] not in pidx:
+                entered.pop(vid, None)
+                continue
+            code[i], d0[i], prio[i] = pidx[links[0][4]], net.lane_length[lane] - pos, links[0][1]
+            entered[vid] = (np.inf, bool(prio[i]))
+        else:
+            entered.pop(vid, None)
+    ego = np.flatnonzero(controlled & (code >= 0))
+    foe = np.flatnonzero(code >= 0)
+    empty = (_i2([]), _f([]), _f([]), np.zeros(0, dtype=bool))
+    if ego.size == 0:
+        return empty
+    _pedestrian_rows(sumo, net, ego, code, d0, rows, lookahead_m)
+    _keep_clear_rows(net, ids, subs, ego, code, d0, speed, length, rows)
+    ce, cf = code[ego][:, None], code[foe][None, :]
+    same = ego[:, None] == foe[None, :]
+    # diverging paths: a foe ahead whose rear has not yet left the shared start area
+    clear = net.div_clear[ce, cf]
+    x_i = (net.chain_off[code[ego]] - d0[ego])[:, None]
+    rear = (net.chain_off[code[foe]] - d0[foe] - length[foe])[None, :]
+    div = ~np.isnan(clear) & (d0[foe] <= 0.0)[None, :] & (x_i < rear) & (rear < clear) & ~same
+    a, b = np.nonzero(div)
+    if a.size:
+        rows.extend(np.stack([ego[a], foe[b]], axis=1), (rear - x_i)[a, b], ObstacleKind.VEHICLE)
+    # crossing / merging conflicts
+    de = d0[ego][:, None] + net.conf_s_ego[ce, cf]
+    df = d0[foe][None, :] + net.conf_s_foe[ce, cf]
+    valid = ~np.isnan(de) & ~same & (de >= 0.0) & (df + length[foe][None, :] >= 0.0)
+    a, b = np.nonzero(valid)
+    if a.size == 0:
+        return empty
+    ei, fj, de, df = ego[a], foe[b], de[a, b], df[a, b]
+    ego_in, foe_in = d0[ei] <= 0.0, d0[fj] <= 0.0
+    cover_i, cover_j = de < AT_POINT_M, df < AT_POINT_M
+    waiting = ~cover_j & ~controlled[fj] & (speed[fj] < STOPPED_MPS)
+    closer = (df < de) | ((df == de) & (fj < ei))
+    later = (t_in[fj] < t_in[ei]) | ((t_in[fj] == t_in[ei]) & closer)
+    y_both = np.where(cover_i != cover_j, cover_j,
+                      np.where(waiting, False, np.where(prio[ei] != prio[fj], ~prio[ei], later)))
+    t_foe = df / np.maximum(speed[fj], 0.1)
+    late = t_foe < _arrival_s(de + length[ei], speed[ei], EGO_ACCEL) + yield_horizon_s
+    y_out = (foe_in & (cover_j | late)) | (~prio[ei] & late)
+    y = np.where(ego_in & foe_in, y_both, np.where(ego_in, False, y_out))
+    if following.size:
+        fol = np.zeros((n, n), dtype=bool)
+        real = following[:, 1] >= 0
+        fol[following[real, 0], following[real, 1]] = True
+        y &= ~fol[fj, ei]
+    if y.any():
+        # an occupied conflict point keeps an outside ego at the stop line (do not enter)
+        gap = np.where(~ego_in & foe_in & cover_j, d0[ei], de - CONFLICT_MARGIN_M)
+        rows.extend(np.stack([ei[y], np.full(int(y.sum()), -1)], axis=1),
+                    np.maximum(gap[y], 0.0), ObstacleKind.CONFLICT)
+    return np.stack([ei, fj], axis=1), de, df, y.astype(bool)
+
+
+def _keep_clear_rows(net: NetInfo, ids: list[str], subs: dict[str, dict[int, Any]],
+                     ego: np.ndarray, code: np.ndarray, d0: np.ndarray, speed: np.ndarray,
+                     length: np.ndarray, rows: ObstacleRows) -> None:
+    """Stop line of the junction when the ego's exit lane has no room for it."""
+    outside = [int(i) for i in ego if d0[i] > 0.0]
+    if not outside:
+        return
+    exits = {net.path_to.get(net.path_ids[code[i]], "") for i in outside}
+    room: dict[str, float] = {}  # exit lane -> free length behind its last slow vehicle
+    for k, vid in enumerate(ids):
+        lane = subs[vid][VAR_LANE_ID]
+        if lane in exits and speed[k] < STOPPED_MPS * 4:
+            rear = float(subs[vid][VAR_LANEPOSITION]) - float(length[k])
+            room[lane] = min(room.get(lane, np.inf), rear)
+    for i in outside:
+        free = room.get(net.path_to.get(net.path_ids[code[i]], ""), np.inf)
+        if free < length[i] + KEEP_CLEAR_GAP_M:
+            rows.add(i, -1, float(d0[i]), ObstacleKind.EXIT_BLOCKED)
+
+
+def _pedestrian_rows(sumo: Any, net: NetInfo, ego: np.ndarray, code: np.ndarray,
+                     d0: np.ndarray, rows: ObstacleRows, lookahead_m: float) -> None:
+    person = sumo.person
+    ped_pos: dict[str, np.ndarray] = {}
+    for c in net.crossing_edges:
+        pids = sumo.edge.getLastStepPersonIDs(c)
+        if pids:
+            ped_pos[c] = np.array([person.getLanePosition(p) for p in pids], dtype=float)
+    if not ped_pos:
+        return
+    for i in (int(k) for k in ego):
+        for cid, s_path, s_cross in net.crossings.get(net.path_ids[code[i]], ()):
+            gap = d0[i] + s_path
+            peds = ped_pos.get(cid)
+            if (peds is not None and 0.0 <= gap < lookahead_m
+                    and bool(np.any(np.abs(peds - s_cross) < PED_WINDOW_M))):
+                rows.add(i, -1, float(gap), ObstacleKind.PEDESTRIAN)

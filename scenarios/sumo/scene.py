@@ -1,0 +1,164 @@
+"""One call per step gives the scene as arrays ready for the shield.
+
+Vehicles are indexed 0..N-1 in SUMO's order for the step. Leader relations are rows of
+``pairs`` = [follower index, leader index] with bumper-to-bumper ``gap_m``; leader index -1 is a
+stationary virtual obstacle (stop line of a red/yellow light, occupied pedestrian crossing ahead,
+junction conflict point the vehicle must yield at, end of a lane that does not lead on the
+route's next edge, stop line of a junction whose exit is blocked) and the gap is the distance
+to it; ``pair_kind`` says which (:class:`~scenarios.sumo.context.ObstacleKind`). Virtual
+obstacles are produced for controlled vehicles only (SUMO's own models handle the humans).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from scenarios.sumo.context import ObstacleKind
+
+# TraCI variable codes (traci.constants), kept here so importing needs no SUMO package.
+VAR_SPEED, VAR_ROAD_ID, VAR_LANE_ID, VAR_LANE_INDEX = 64, 80, 81, 82
+VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION, VAR_LEADER = 86, 66, 114, 104
+VAR_ROUTE_INDEX = 105
+BASE_VARS: tuple[int, ...] = (VAR_SPEED, VAR_ROAD_ID, VAR_LANE_ID, VAR_LANE_INDEX,
+                              VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION)
+
+
+def _i2(rows: list[tuple[int, int]]) -> np.ndarray:
+    return np.array(rows, dtype=np.int64).reshape(-1, 2)
+
+
+def _f(vals: list[float]) -> np.ndarray:
+    return np.array(vals, dtype=float)
+
+
+@dataclass
+class Scene:
+    time_s: float
+    ids: list[str]
+    speed_mps: np.ndarray  # (N,)
+    accel_mps2: np.ndarray  # (N,) SUMO's acceleration over the last step
+    lane_ids: list[str]
+    lane_index: np.ndarray  # (N,) int
+    lane_pos_m: np.ndarray  # (N,) front bumper position along the lane
+    length_m: np.ndarray  # (N,)
+    xy_m: np.ndarray  # (N, 2) front bumper
+    controlled: np.ndarray  # (N,) bool
+    pairs: np.ndarray  # (M, 2) int [follower, leader or -1]
+    gap_m: np.ndarray  # (M,)
+    pair_kind: np.ndarray  # (M,) int8 ObstacleKind
+    lat_pairs: np.ndarray  # (K, 2) int [controlled ego, neighbour] on the adjacent lanes
+    lat_side: np.ndarray  # (K,) int8 +1 left lane, -1 right lane
+    lat_role: np.ndarray  # (K,) int8 +1 leader (ahead), -1 follower (behind)
+    lat_gap_m: np.ndarray  # (K,) bumper-to-bumper, longitudinal
+    conflicts: np.ndarray  # (C, 2) int [controlled ego, foe] whose junction paths cross
+    conflict_ego_dist_m: np.ndarray  # (C,) ego front to the conflict point
+    conflict_foe_dist_m: np.ndarray  # (C,) foe front to the conflict point (<0: past it)
+    conflict_ego_yields: np.ndarray  # (C,) bool: became a leader -1 obstacle
+    context: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    def index(self) -> dict[str, int]:
+        return {v: i for i, v in enumerate(self.ids)}
+
+    @property
+    def controlled_idx(self) -> np.ndarray:
+        return np.flatnonzero(self.controlled)
+
+
+@dataclass
+class ObstacleRows:
+    """Accumulates rows of ``pairs`` / ``gap_m`` / ``pair_kind``."""
+
+    pairs: list[tuple[int, int]] = field(default_factory=list)
+    gaps: list[float] = field(default_factory=list)
+    kinds: list[int] = field(default_factory=list)
+
+    def add(self, i: int, j: int, gap: float, kind: ObstacleKind) -> None:
+        self.pairs.append((i, j))
+        self.gaps.append(gap)
+        self.kinds.append(int(kind))
+
+    bulk: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def extend(self, pairs: np.ndarray, gaps: np.ndarray, kind: ObstacleKind) -> None:
+        self.bulk.append((pairs, gaps, np.full(len(gaps), int(kind), dtype=np.int8)))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        parts = [*self.bulk, (_i2(self.pairs), _f(self.gaps), np.array(self.kinds, dtype=np.int8))]
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                np.concatenate([p[2] for p in parts]))
+
+
+def leader_rows(ids: list[str], subs: dict[str, dict[int, Any]], min_gap: np.ndarray,
+                index: dict[str, int], rows: ObstacleRows) -> None:
+    """Same-lane leaders from the VAR_LEADER subscription; SUMO's distance excludes the
+    follower's minGap, which is added back to get the bumper-to-bumper gap."""
+    leads = [subs[v][VAR_LEADER] for v in ids]
+    fol = [i for i, ld in enumerate(leads) if ld and ld[0] in index]  # traci: None
+    if not fol:
+        return
+    f = np.array(fol, dtype=np.int64)
+    lead = np.array([index[leads[i][0]] for i in fol], dtype=np.int64)
+    gap = np.array([leads[i][1] for i in fol], dtype=float) + min_gap[f]
+    rows.extend(np.stack([f, lead], axis=1), gap, ObstacleKind.VEHICLE)
+
+
+def tls_rows(sumo: Any, ctrl: list[int], ids: list[str], rows: ObstacleRows,
+             lookahead_m: float) -> None:
+    """Stop lines of red (r, R) and yellow (y, Y) lights ahead of controlled vehicles.
+
+    (``getNextTLS`` is called directly: libsumo does not decode it as a subscription.)"""
+    for i in ctrl:
+        for _tls, _link, dist, state in sumo.vehicle.getNextTLS(ids[i]):
+            if dist > lookahead_m:
+                break
+            if state in "rRyYuU":
+                kind = ObstacleKind.RED_LIGHT if state in "rRuU" else ObstacleKind.YELLOW_LIGHT
+                rows.add(i, -1, max(float(dist), 0.0), kind)
+                break
+
+
+def lane_end_rows(ctrl: list[int], ids: list[str], subs: dict[str, dict[int, Any]],
+                  routes: dict[str, tuple[str, ...]], lane_next: dict[str, frozenset[str]],
+                  lane_length: dict[str, float], rows: ObstacleRows, lookahead_m: float) -> None:
+    """End of the current lane when it does not lead to the route's next edge (an ending
+    acceleration lane, or a turn lane for another direction): a stationary obstacle."""
+    for i in ctrl:
+        sub = subs[ids[i]]
+        lane = str(sub[VAR_LANE_ID])
+        if lane.startswith(":"):
+            continue
+        route, k = routes[ids[i]], int(sub.get(VAR_ROUTE_INDEX, -1))
+        if 0 <= k < len(route) - 1 and route[k + 1] not in lane_next.get(lane, frozenset()):
+            gap = lane_length[lane] - float(sub[VAR_LANEPOSITION])
+            if gap < lookahead_m:
+                rows.add(i, -1, max(gap, 0.0), ObstacleKind.LANE_END)
+
+
+def lateral_rows(sumo: Any, ctrl: list[int], ids: list[str], min_gap: dict[str, float],
+                 index: dict[str, int]) -> tuple[np.ndarray, ...]:
+    """Leaders and followers on the left and right lanes of each controlled vehicle."""
+    pairs: list[tuple[int, int]] = []
+    side: list[int] = []
+    role: list[int] = []
+    gaps: list[float] = []
+    neighbors = sumo.vehicle.getNeighbors
+    for i in ctrl:
+        vid = ids[i]
+        # getNeighbors mode bits: 1 = right (else left), 2 = leaders (else followers)
+        for s, r, mode in ((1, 1, 2), (1, -1, 0), (-1, 1, 3), (-1, -1, 1)):
+            for other, dist in neighbors(vid, mode):
+                j = index.get(other)
+                if j is None:
+                    continue
+                pairs.append((i, j))
+                side.append(s)
+                role.append(r)
+                gaps.append(float(dist) + (min_gap[vid] if r == 1 else min_gap[other]))
+    return (_i2(pairs), np.array(side, dtype=np.int8), np.array(role, dtype=np.int8), _f(gaps))

@@ -1,0 +1,313 @@
+"""A SUMO world: start, command controlled vehicles, step, read the scene, close.
+
+* One world per process with libsumo (a singleton inside SUMO): starting a second one while the
+  first is open raises :class:`WorldAlreadyRunning`. ``backend="traci"`` runs SUMO (or
+  ``sumo-gui`` with ``gui=True``) in another process with the same API.
+* SUMO runs with ``--step-method.ballistic true`` (constant acceleration within a step, as the
+  shield integrates), ``--step-length 0.1`` by default, ``--collision.check-junctions true`` and
+  ``--collision.action warn`` (or ``remove``; never ``none``, which reports nothing).
+* Controlled vehicles (vType ``av``) get speed mode 32 (all of SUMO's checks off: safe speed,
+  max accel/decel, right of way, red lights) and lane-change mode 0 (no lane change of its own;
+  our requests are executed without checking others). A commanded acceleration ``a`` is applied
+  as ``vehicle.setSpeed(id, max(0, v + a*dt))``: with the ballistic update and all checks off
+  the vehicle ends the step at exactly that speed and moves ``(v + v')/2 * dt``, i.e. constant
+  acceleration ``a`` over the step (accelerations below ``-v/dt`` stop it at the end of the
+  step). ``setAcceleration`` and ``slowDown`` were not used: both spread a change over a
+  duration and go through SUMO's speed filtering, so the applied acceleration is less exact.
+  A set speed persists: an uncommanded controlled vehicle keeps its speed (a = 0).
+* ``--seed`` is drawn from the world's ``np.random.Generator``, as is the demand.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from scenarios.demand import DemandConfig, DemandSample, sample_demand, write_routes
+from scenarios.drivers import is_av_type
+from scenarios.registry import ScenarioSpec, get_spec
+from scenarios.sumo.context import label_contexts
+from scenarios.sumo.events import CollisionLog, loops_xml
+from scenarios.sumo.junctions import junction_rows
+from scenarios.sumo.netinfo import NetInfo, load_netinfo
+from scenarios.sumo.scene import (
+    BASE_VARS,
+    VAR_LANE_ID,
+    VAR_LANE_INDEX,
+    VAR_LEADER,
+    VAR_ROUTE_INDEX,
+    ObstacleRows,
+    Scene,
+    lane_end_rows,
+    lateral_rows,
+    leader_rows,
+    tls_rows,
+)
+
+SPEED_MODE_ALL_CHECKS_OFF = 32
+LANE_CHANGE_MODE_NO_AUTONOMY = 0
+_ACTIVE: dict[str, Any] = {}  # backend "libsumo" -> the open World
+
+
+class WorldAlreadyRunning(RuntimeError):
+    """A libsumo world is already open in this process (libsumo is a singleton)."""
+
+
+class World:
+    def __init__(
+        self, scenario: str | ScenarioSpec, rng: np.random.Generator, *,
+        demand: str = "medium", av_share: float = 0.3, truck_share: float = 0.1,
+        duration_s: float = 3600.0, step_length: float = 0.1, backend: str = "libsumo",
+        gui: bool = False, collision_action: str = "warn", leader_lookahead_m: float = 150.0,
+        junction_lookahead_m: float = 60.0, yield_horizon_s: float = 1.5,
+        extra_args: tuple[str, ...] = (),
+    ) -> None:
+        if collision_action not in ("warn", "remove"):
+            raise ValueError("collision_action must be 'warn' or 'remove' ('none' reports nothing)")
+        if backend not in ("libsumo", "traci"):
+            raise ValueError("backend must be 'libsumo' or 'traci'")
+        self.spec = get_spec(scenario) if isinstance(scenario, str) else scenario
+        self.rng = rng
+        self.cfg = DemandConfig(demand, av_share, truck_share, duration_s)
+        self.dt = step_length
+        self.backend, self.gui, self.collision_action = backend, gui, collision_action
+        self.leader_lookahead_m = leader_lookahead_m
+        self.junction_lookahead_m = junction_lookahead_m
+        self.yield_horizon_s = yield_horizon_s
+        self.extra_args = extra_args
+        self.collisions = CollisionLog()
+        self.demand_sample: DemandSample | None = None
+        self.net: NetInfo = load_netinfo(self.spec.net_file)
+        self._approach = frozenset(self.net.path_from.values())
+        self._sumo: Any = None
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._loops: list[tuple[str, str, float]] = []
+        self._len: dict[str, float] = {}
+        self._min_gap: dict[str, float] = {}
+        self._ctrl: dict[str, bool] = {}
+        self._lane_idx: dict[str, tuple[str, int]] = {}
+        self._last_lc: dict[str, float] = {}
+        self._last_edge: dict[str, str] = {}
+        self._entered: dict[str, tuple[float, bool]] = {}
+        self._routes: dict[str, tuple[str, ...]] = {}
+        self.scene: Scene | None = None
+        self.time_s = 0.0
+
+    # ------------------------------------------------------------------ lifecycle
+    def _binary(self) -> str:
+        name = "sumo-gui" if self.gui else "sumo"
+        if self.backend == "libsumo":
+            return name  # ignored by libsumo
+        found = shutil.which(name) or str(Path(sys.executable).parent / name)
+        if not Path(found).exists():
+            raise FileNotFoundError(f"{name} not found: install eclipse-sumo for backend='traci'")
+        return found
+
+    def _command(self, route_file: Path, add_file: Path, seed: int) -> list[str]:
+        return [
+            self._binary(), "-n", str(self.spec.net_file), "-r", str(route_file),
+            "-a", str(add_file),
+            "--step-length", f"{self.dt}", "--step-method.ballistic", "true",
+            "--seed", str(seed), "--collision.check-junctions", "true",
+            "--collision.action", self.collision_action, "--time-to-teleport", "-1",
+            "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
+            "--begin", "0", "--end", f"{self.cfg.duration_s + 600.0}", *self.extra_args,
+        ]
+
+    def start(self) -> Scene:
+        """Draw the demand, write the route and detector files, start SUMO; return the scene."""
+        if self._sumo is not None:
+            raise RuntimeError("world already started; close() it first")
+        if self.backend == "libsumo" and "libsumo" in _ACTIVE:
+            raise WorldAlreadyRunning(
+                "a libsumo world is already running in this process (libsumo is a singleton): "
+                "close() it first, or use backend='traci' / another process")
+        self.demand_sample = sample_demand(self.spec, self.cfg, self.rng)
+        seed = int(self.rng.integers(0, 2**31 - 1))
+        self._tmp = tempfile.TemporaryDirectory(prefix="rarl_scn_")
+        tmp = Path(self._tmp.name)
+        route = write_routes(self.spec, self.demand_sample, tmp / "demand.rou.xml")
+        lanes = [k for k in self.net.lane_length if k.rsplit("_", 1)[0] in
+                 self.spec.measurement_edges]
+        self._loops = [(f"loop_{ln}", ln, self.spec.loop_pos_m) for ln in sorted(lanes)]
+        add = tmp / "loops.add.xml"
+        add.write_text(loops_xml(self._loops))
+        cmd = self._command(route, add, seed)
+        if self.backend == "libsumo":
+            import libsumo
+
+            libsumo.start(cmd)
+            self._sumo = libsumo
+            _ACTIVE["libsumo"] = self
+        else:
+            import traci
+
+            label = f"world{id(self)}"
+            traci.start(cmd, label=label)
+            self._sumo = traci.getConnection(label)
+        self.time_s = 0.0
+        for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
+                  self._last_edge, self._entered, self._routes):
+            d.clear()
+        self.collisions = CollisionLog()
+        return self._collect()
+
+    def close(self) -> None:
+        """Release SUMO (idempotent)."""
+        if self._sumo is not None:
+            try:
+                self._sumo.close()
+            finally:
+                self._sumo = None
+                if _ACTIVE.get("libsumo") is self:
+                    del _ACTIVE["libsumo"]
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def sumo(self) -> ModuleType | Any:
+        if self._sumo is None:
+            raise RuntimeError("world not started")
+        return self._sumo
+
+    # ------------------------------------------------------------------ stepping
+    def apply(self, accel: np.ndarray | None = None, lane_change: np.ndarray | None = None) -> None:
+        """Command the controlled vehicles of the current scene.
+
+        ``accel`` (N,) m/s² and ``lane_change`` (N,) in {-1, 0, +1} (right, keep, left) are
+        aligned with ``self.scene``; entries of uncontrolled vehicles are ignored, NaN keeps the
+        previous command.
+        """
+        sc = self.scene
+        if sc is None:
+            raise RuntimeError("world not started")
+        veh = self.sumo.vehicle
+        for i in sc.controlled_idx:
+            vid = sc.ids[i]
+            if accel is not None and np.isfinite(accel[i]):
+                veh.setSpeed(vid, max(0.0, float(sc.speed_mps[i] + accel[i] * self.dt)))
+            if lane_change is not None and int(lane_change[i]) != 0:
+                veh.changeLaneRelative(vid, int(np.sign(lane_change[i])), self.dt)
+
+    def step(self, accel: np.ndarray | None = None,
+             lane_change: np.ndarray | None = None) -> Scene:
+        """Apply commands, advance one step, record collisions; return the new scene."""
+        self.apply(accel, lane_change)
+        self.sumo.simulationStep()
+        self.time_s = float(self.sumo.simulation.getTime())
+        self.collisions.record(self.time_s, self.sumo.simulation.getCollisions(), is_av_type)
+        return self._collect()
+
+    @property
+    def done(self) -> bool:
+        return self.sumo.simulation.getMinExpectedNumber() <= 0
+
+    def throughput_vph(self) -> dict[str, float]:
+        """Vehicles per hour past each measurement edge's loops since the start."""
+        hours = max(self.time_s, self.dt) / 3600.0
+        out: dict[str, float] = dict.fromkeys(self.spec.measurement_edges, 0.0)
+        for lid, lane, _ in self._loops:
+            out[lane.rsplit("_", 1)[0]] += self.sumo.inductionloop.getIntervalVehicleNumber(lid)
+        return {k: v / hours for k, v in out.items()}
+
+    # ------------------------------------------------------------------ scene
+    def _on_depart(self, vid: str) -> None:
+        veh = self.sumo.vehicle
+        ctrl = is_av_type(veh.getTypeID(vid))
+        self._ctrl[vid] = ctrl
+        self._len[vid] = float(veh.getLength(vid))
+        self._min_gap[vid] = float(veh.getMinGap(vid))
+        veh.subscribe(vid, (*BASE_VARS, VAR_ROUTE_INDEX) if ctrl else BASE_VARS)
+        veh.subscribeLeader(vid, self.leader_lookahead_m)
+        if ctrl:
+            self._routes[vid] = tuple(veh.getRoute(vid))
+            veh.setSpeedMode(vid, SPEED_MODE_ALL_CHECKS_OFF)
+            veh.setLaneChangeMode(vid, LANE_CHANGE_MODE_NO_AUTONOMY)
+
+    def _collect(self) -> Scene:
+        sim = self.sumo.simulation
+        for vid in sim.getDepartedIDList():
+            self._on_depart(vid)
+        for vid in sim.getArrivedIDList():
+            for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
+                      self._last_edge, self._entered, self._routes):
+                d.pop(vid, None)
+        subs: dict[str, dict[int, Any]] = self.sumo.vehicle.getAllSubscriptionResults()
+        # (libsumo can hand back results of a previous, closed run: keep this run's vehicles)
+        ids = [v for v in subs if v in self._len and VAR_LEADER in subs[v]]
+        n = len(ids)
+        index = {v: i for i, v in enumerate(ids)}
+        vals = [subs[v] for v in ids]
+        speed = np.array([s[64] for s in vals], dtype=float).reshape(n)
+        controlled = np.array([self._ctrl.get(v, False) for v in ids], dtype=bool).reshape(n)
+        length = np.array([self._len[v] for v in ids], dtype=float).reshape(n)
+        rows = ObstacleRows()
+        min_gap = np.array([self._min_gap[v] for v in ids], dtype=float).reshape(n)
+        leader_rows(ids, subs, min_gap, index, rows)
+        ctrl = [int(i) for i in np.flatnonzero(controlled)]
+        tls_rows(self.sumo, ctrl, ids, rows, self.junction_lookahead_m)
+        lane_end_rows(ctrl, ids, subs, self._routes, self.net.lane_next_edges,
+                      self.net.lane_length, rows, self.leader_lookahead_m)
+        conf = junction_rows(self.sumo, self.net, ids, subs, controlled, speed, length, rows,
+                             self.junction_lookahead_m, self.yield_horizon_s, self._approach,
+                             self._entered, self.time_s,
+                             rows.arrays()[0])
+        lat = lateral_rows(self.sumo, ctrl, ids, self._min_gap, index)
+        pairs, gaps, kinds = rows.arrays()
+        lanes = [str(s[VAR_LANE_ID]) for s in vals]
+        since_lc, merge, entry = self._lane_history(ctrl, ids, vals, lanes)
+        scene = Scene(
+            time_s=self.time_s, ids=ids, speed_mps=speed,
+            accel_mps2=np.array([s[114] for s in vals], dtype=float).reshape(n),
+            lane_ids=lanes,
+            lane_index=np.array([s[VAR_LANE_INDEX] for s in vals], dtype=np.int64).reshape(n),
+            lane_pos_m=np.array([s[86] for s in vals], dtype=float).reshape(n),
+            length_m=length, xy_m=np.array([s[66] for s in vals], dtype=float).reshape(n, 2),
+            controlled=controlled, pairs=pairs, gap_m=gaps, pair_kind=kinds,
+            lat_pairs=lat[0], lat_side=lat[1], lat_role=lat[2], lat_gap_m=lat[3],
+            conflicts=conf[0], conflict_ego_dist_m=conf[1], conflict_foe_dist_m=conf[2],
+            conflict_ego_yields=conf[3],
+        )
+        scene.context = label_contexts(n, speed, pairs, gaps, kinds, merge, entry, since_lc,
+                                       controlled)
+        self.scene = scene
+        return scene
+
+    def _lane_history(self, ctrl: list[int], ids: list[str], vals: list[dict[int, Any]],
+                      lanes: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Seconds since the last lane change, on-merge-lane and roundabout-entry masks
+        (controlled vehicles only; the others stay inf / False)."""
+        n = len(ids)
+        since = np.full(n, np.inf)
+        merge = np.zeros(n, dtype=bool)
+        entry = np.zeros(n, dtype=bool)
+        spec, t = self.spec, self.time_s
+        for i in ctrl:
+            vid = ids[i]
+            road, lane_i = str(vals[i][80]), int(vals[i][VAR_LANE_INDEX])
+            prev = self._lane_idx.get(vid)
+            if prev is not None and prev[0] == road and prev[1] != lane_i:
+                self._last_lc[vid] = t
+            self._lane_idx[vid] = (road, lane_i)
+            if vid in self._last_lc:
+                since[i] = t - self._last_lc[vid]
+            if not road.startswith(":"):
+                self._last_edge[vid] = road
+            merge[i] = lanes[i] in spec.merge_lanes
+            if spec.entry_edges and self._last_edge.get(vid) in spec.entry_edges:
+                rest = self.net.lane_length.get(lanes[i], 0.0) - float(vals[i][86])
+                entry[i] = road.startswith(":") or rest < 50.0
+        return since, merge, entry

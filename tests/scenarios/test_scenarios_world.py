@@ -1,0 +1,182 @@
+"""End-to-end tests of the SUMO bridge (libsumo, in-process)."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scenarios.registry import list_scenarios
+from scenarios.sumo import Context, ObstacleKind, World, WorldAlreadyRunning
+from scenarios.sumo.reference import idm_accel
+
+pytest.importorskip("libsumo")
+
+
+def run(world: World, seconds: float, v0: float = 13.0) -> None:
+    sc = world.scene
+    assert sc is not None
+    while world.time_s < seconds - 1e-9:
+        sc = world.step(idm_accel(sc, v0))
+
+
+@pytest.mark.parametrize("sid", list_scenarios())
+def test_scene_arrays(sid: str) -> None:
+    with World(sid, np.random.default_rng(1), demand="medium", av_share=0.5,
+               duration_s=120) as w:
+        w.start()
+        run(w, 60.0)
+        sc = w.scene
+        assert sc is not None
+        n = sc.n
+        assert n > 5 and sc.controlled.any()
+        assert sc.speed_mps.shape == (n,) and sc.speed_mps.dtype == float
+        assert sc.controlled.dtype == bool and len(sc.ids) == n == len(sc.lane_ids)
+        m = len(sc.gap_m)
+        assert sc.pairs.shape == (m, 2) and sc.pairs.dtype == np.int64
+        assert sc.pair_kind.shape == (m,)
+        assert (sc.pairs[:, 0] >= 0).all() and (sc.pairs[:, 1] >= -1).all()
+        assert (sc.pairs < n).all()
+        virtual = sc.pairs[:, 1] == -1
+        assert (sc.pair_kind[virtual] != ObstacleKind.VEHICLE).all()
+        assert sc.controlled[sc.pairs[virtual, 0]].all()  # obstacles for AVs only
+        assert sc.lat_pairs.shape == (len(sc.lat_gap_m), 2)
+        assert sc.controlled[sc.lat_pairs[:, 0]].all()
+        assert set(np.unique(sc.context[~sc.controlled])) <= {-1}
+        assert ((sc.context[sc.controlled] >= 0) & (sc.context[sc.controlled] <= 7)).all()
+        assert sum(w.throughput_vph().values()) > 0
+
+
+def test_gap_is_bumper_to_bumper() -> None:
+    with World("highway-merge-v0", np.random.default_rng(2), av_share=0.3,
+               duration_s=120) as w:
+        w.start()
+        run(w, 40.0, 30.0)
+        sc = w.scene
+        assert sc is not None
+        veh = sc.pairs[:, 1] >= 0
+        fol, lead = sc.pairs[veh, 0], sc.pairs[veh, 1]
+        same = np.array([sc.lane_ids[a] == sc.lane_ids[b] for a, b in zip(fol, lead,
+                                                                               strict=True)])
+        assert same.sum() > 10
+        f, ld = fol[same], lead[same]
+        expect = sc.lane_pos_m[ld] - sc.length_m[ld] - sc.lane_pos_m[f]
+        assert np.allclose(sc.gap_m[veh][same], expect, atol=1e-6)
+        # lateral neighbours: none on the right of lane 0, the side's lane index is ego's +/- 1
+        assert len(sc.lat_gap_m) > 0
+        ego, other = sc.lat_pairs[:, 0], sc.lat_pairs[:, 1]
+        assert not ((sc.lane_index[ego] == 0) & (sc.lat_side == -1)).any()
+        on_edge = np.array([sc.lane_ids[a].rsplit("_", 1)[0] == sc.lane_ids[b].rsplit("_", 1)[0]
+                            for a, b in zip(ego, other, strict=True)])
+        d = (sc.lane_index[other] - sc.lane_index[ego])[on_edge]
+        assert np.array_equal(d, sc.lat_side[on_edge].astype(np.int64))
+
+
+def test_second_libsumo_world_is_an_error() -> None:
+    with World("roundabout-v0", np.random.default_rng(0), duration_s=60) as w:
+        w.start()
+        other = World("roundabout-v0", np.random.default_rng(0), duration_s=60)
+        with pytest.raises(WorldAlreadyRunning):
+            other.start()
+    with World("roundabout-v0", np.random.default_rng(0), duration_s=60) as w2:
+        w2.start()  # fine once the first is closed
+
+
+def test_acceleration_is_exact_ballistic() -> None:
+    with World("highway-merge-v0", np.random.default_rng(0), av_share=1.0,
+               duration_s=120) as w:
+        sc = w.start()
+        while not sc.controlled.any() or sc.speed_mps[sc.controlled].max() < 5:
+            sc = w.step(np.zeros(sc.n))
+        i = int(np.flatnonzero(sc.controlled & (sc.speed_mps > 5))[0])
+        vid, v, x = sc.ids[i], float(sc.speed_mps[i]), float(sc.lane_pos_m[i])
+        lane = sc.lane_ids[i]
+        for a in (-1.5, 0.7, -3.0):
+            acc = np.zeros(sc.n)
+            acc[i] = a
+            sc = w.step(acc)
+            j = sc.index()[vid]
+            assert sc.lane_ids[j] == lane
+            v2 = v + a * w.dt
+            assert sc.speed_mps[j] == pytest.approx(v2, abs=1e-9)
+            assert sc.lane_pos_m[j] - x == pytest.approx((v + v2) / 2 * w.dt, abs=1e-6)
+            assert sc.accel_mps2[j] == pytest.approx(a, abs=1e-6)
+            v, x, i = v2, float(sc.lane_pos_m[j]), j
+
+
+def trajectories(seed: int, steps: int) -> list[tuple[list[str], np.ndarray]]:
+    out = []
+    with World("intersection-v0", np.random.default_rng(seed), av_share=0.3,
+               duration_s=120) as w:
+        sc = w.start()
+        for _ in range(steps):
+            sc = w.step(idm_accel(sc, 13.0))
+            out.append((list(sc.ids), np.concatenate([sc.xy_m.ravel(), sc.speed_mps])))
+    return out
+
+
+def test_same_seed_same_trajectories() -> None:
+    a, b, c = trajectories(7, 400), trajectories(7, 400), trajectories(8, 400)
+    assert all(x[0] == y[0] and np.array_equal(x[1], y[1]) for x, y in zip(a, b, strict=True))
+    assert any(x[0] != y[0] or not np.array_equal(x[1], y[1]) for x, y in zip(a, c, strict=True))
+
+
+def test_collision_recorded_with_fault() -> None:
+    with World("highway-merge-v0", np.random.default_rng(0), demand="heavy", av_share=0.5,
+               duration_s=120) as w:
+        sc = w.start()
+        for _ in range(1500):
+            sc = w.step(np.where(sc.controlled, 3.0, np.nan))  # AVs floor it, no checks
+            if w.collisions.events:
+                break
+        ev = w.collisions.events
+        assert ev and ev[0].controlled_involved
+        counts = w.collisions.counts()
+        assert counts["total"] == len(ev)
+        assert counts["controlled_at_fault"] == sum(e.controlled_at_fault for e in ev)
+        assert any(e.controlled_at_fault and e.collider_type == "av" for e in ev)
+
+
+def test_red_light_and_contexts_at_intersection() -> None:
+    seen_kinds: set[int] = set()
+    seen_ctx: set[int] = set()
+    with World("intersection-v0", np.random.default_rng(0), demand="heavy", av_share=0.5,
+               duration_s=200) as w:
+        sc = w.start()
+        while w.time_s < 150:
+            sc = w.step(idm_accel(sc, 13.0))
+            seen_kinds |= set(sc.pair_kind.tolist())
+            seen_ctx |= set(sc.context[sc.controlled].tolist())
+        assert w.collisions.counts()["controlled_at_fault"] <= 1
+    assert {ObstacleKind.RED_LIGHT, ObstacleKind.CONFLICT, ObstacleKind.PEDESTRIAN} <= seen_kinds
+    assert {Context.STOPPED_AT_RED_LIGHT, Context.CAR_FOLLOWING} <= seen_ctx
+
+
+def test_merge_and_roundabout_contexts() -> None:
+    for sid, ctx, kind in (("highway-merge-v0", Context.ON_RAMP_MERGE, ObstacleKind.LANE_END),
+                           ("roundabout-v0", Context.ROUNDABOUT_ENTRY, ObstacleKind.CONFLICT)):
+        seen: set[int] = set()
+        kinds: set[int] = set()
+        with World(sid, np.random.default_rng(0), av_share=0.5, duration_s=120) as w:
+            sc = w.start()
+            while w.time_s < 60:
+                sc = w.step(idm_accel(sc, 13.0))
+                seen |= set(sc.context[sc.controlled].tolist())
+                kinds |= set(sc.pair_kind.tolist())
+            assert w.collisions.counts()["controlled_at_fault"] == 0, sid
+        assert ctx in seen and kind in kinds, sid
+
+
+def test_traci_backend_same_api() -> None:
+    if not (shutil.which("sumo") or (Path(sys.executable).parent / "sumo").exists()):
+        pytest.skip("sumo binary (eclipse-sumo) not installed")
+    pytest.importorskip("traci")
+    with World("roundabout-v0", np.random.default_rng(0), duration_s=60,
+               backend="traci") as w:
+        sc = w.start()
+        for _ in range(100):
+            sc = w.step(idm_accel(sc, 10.0))
+        assert sc.n > 0 and sc.pairs.shape[1] == 2
