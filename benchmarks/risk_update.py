@@ -1,0 +1,137 @@
+"""Cost of the risk update: N=1000 vehicles x K=256 particles, and 20 vehicles per step.
+
+Measured in one run:
+
+- particle-filter update alone and the whole estimator update from features (particle filter,
+  Kalman, logistic, ensemble) at N=1000, K=256;
+- feature extraction at N=1000;
+- the whole per-step risk update for 20 vehicles (features from the scene + estimator), against
+  one libsumo step of the medium highway-merge scenario (when libsumo is available).
+
+Prints a table and writes JSON atomically. Usage:
+python benchmarks/risk_update.py [--repeats 50] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rarl_safe.risk import FEATURE_NAMES, FeatureExtractor, RiskEstimator, load_default_params
+from rarl_safe.risk.config import ParticleFilterConfig
+from rarl_safe.risk.particle import ParticleFilter
+
+
+@dataclass
+class TrafficScene:
+    """Satisfies rarl_safe.risk.RiskScene."""
+
+    ids: list[str]
+    speed_mps: np.ndarray
+    accel_mps2: np.ndarray
+    lane_index: np.ndarray
+    xy_m: np.ndarray
+    controlled: np.ndarray
+    pairs: np.ndarray
+    gap_m: np.ndarray
+
+
+def traffic_scene(n: int, rng: np.random.Generator, lanes: int = 3) -> TrafficScene:
+    """A three-lane road, vehicles about 25 m apart in each lane, each following the one ahead
+    in its lane; a human every fifth vehicle."""
+    idx = np.arange(n)
+    lane, slot = idx % lanes, idx // lanes
+    x = slot * 25.0 + rng.uniform(-3.0, 3.0, n)
+    xy = np.stack([x, lane * 3.5], axis=1)
+    follower = idx[idx >= lanes]
+    pairs = np.stack([follower, follower - lanes], axis=1)
+    gap = x[follower - lanes] - x[follower] - 5.0
+    return TrafficScene(ids=[f"veh{i}" for i in idx], speed_mps=rng.uniform(15.0, 30.0, n),
+                        accel_mps2=rng.normal(0.0, 0.5, n), lane_index=lane, xy_m=xy,
+                        controlled=idx % 5 != 0, pairs=pairs, gap_m=np.maximum(gap, 0.5))
+
+
+def median_s(fn: Callable[[], object], repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def libsumo_step_s(repeats: int) -> float | None:
+    """Median wall time of one step of highway-merge-v0 at medium demand, after 60 s warm-up."""
+    try:
+        from scenarios.sumo import World
+        from scenarios.sumo.reference import idm_accel
+    except ImportError:
+        return None
+    with World("highway-merge-v0", np.random.default_rng(0), demand="medium",
+               duration_s=600.0) as world:
+        scene = world.start()
+        while world.time_s < 60.0:
+            scene = world.step(idm_accel(scene))
+        times = []
+        for _ in range(repeats):
+            accel = idm_accel(scene)
+            start = time.perf_counter()
+            scene = world.step(accel)
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--out", type=Path,
+                        default=Path(__file__).parent / "results" / "risk_update.json")
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(0)
+    params = load_default_params()
+    big = traffic_scene(1000, rng)
+    features = FeatureExtractor().extract(big)
+    pf = ParticleFilter(ParticleFilterConfig(n_particles=256), params.base_rate, 0.9,
+                        np.random.default_rng(1))
+    llr = params.log_likelihood_ratio(params.standardise(features))
+    estimator = RiskEstimator(params, np.random.default_rng(2))
+    small = traffic_scene(20, rng)
+    small_estimator = RiskEstimator(params, np.random.default_rng(3))
+    result: dict[str, Any] = {
+        "n_particles": 256,
+        "features": list(FEATURE_NAMES),
+        "pf_update_n1000_s": median_s(lambda: pf.update(big.ids, llr), args.repeats),
+        "estimator_update_from_features_n1000_s": median_s(
+            lambda: estimator.update_features(big.ids, features), args.repeats),
+        "feature_extraction_n1000_s": median_s(
+            lambda: FeatureExtractor().extract(big), max(args.repeats // 5, 3)),
+        "risk_step_n20_s": median_s(lambda: small_estimator.update(small), args.repeats * 4),
+    }
+    sumo = libsumo_step_s(args.repeats * 4)
+    result["libsumo_step_highway_medium_s"] = sumo
+    result["risk_step_n20_over_libsumo_step"] = (
+        result["risk_step_n20_s"] / sumo if sumo else None)
+    for key, value in result.items():
+        if isinstance(value, float):
+            print(f"{key:45s} {value * 1e3:10.3f} ms" if key.endswith("_s") else
+                  f"{key:45s} {value:10.3f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=args.out.parent, delete=False, suffix=".tmp") as fh:
+        json.dump(result, fh, indent=2)
+    os.replace(fh.name, args.out)
+    return result
+
+
+if __name__ == "__main__":
+    main()

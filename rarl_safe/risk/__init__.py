@@ -1,0 +1,36 @@
+"""Bayesian risk estimation per vehicle (docs/risk.md): features, particle filter, Kalman
+update, calibrated logistic model and their ensemble. Imports numpy only (no torch, no SUMO)."""
+
+from rarl_safe.risk.config import (
+    AggressivenessConfig,
+    EnsembleConfig,
+    FeatureConfig,
+    KalmanConfig,
+    LabelConfig,
+    ParticleFilterConfig,
+    RiskConfig,
+)
+from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
+from rarl_safe.risk.estimator import RiskEstimator
+from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
+from rarl_safe.risk.params import RiskParams, load_default_params
+from rarl_safe.risk.scene import RiskScene
+
+__all__ = [
+    "FEATURE_NAMES",
+    "MODEL_NAMES",
+    "AggressivenessConfig",
+    "EnsembleConfig",
+    "FeatureConfig",
+    "FeatureExtractor",
+    "KalmanConfig",
+    "LabelConfig",
+    "ModelEstimate",
+    "ParticleFilterConfig",
+    "RiskConfig",
+    "RiskEstimate",
+    "RiskEstimator",
+    "RiskParams",
+    "RiskScene",
+    "load_default_params",
+]

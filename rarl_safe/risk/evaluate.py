@@ -1,0 +1,153 @@
+"""``risk-eval``: collect labelled SUMO rollouts, (re)fit the models, score them on held-out seeds.
+
+Writes ``metrics.json`` to ``--out`` (per model: ``auroc``, ``brier``, ``ece``; the
+thresholded-TTC baseline under ``ttc_baseline``; reliability-diagram data) and, when matplotlib
+is installed, ``reliability.png``. ``--refit`` also replaces the shipped parameters
+(``rarl_safe/risk/data/risk_params.json``). Wire into the CLI as ``main(argv)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.risk.collect import Rollout, collect_rollout
+from rarl_safe.risk.config import RiskConfig
+from rarl_safe.risk.estimate import MODEL_NAMES
+from rarl_safe.risk.estimator import RiskEstimator
+from rarl_safe.risk.features import FEATURE_NAMES
+from rarl_safe.risk.fit import fit_params
+from rarl_safe.risk.metrics import auroc, brier, ece, reliability
+from rarl_safe.risk.params import DEFAULT_PARAMS_FILE, RiskParams
+
+FloatArray = NDArray[np.float64]
+SCENARIOS = ("highway-merge-v0", "intersection-v0", "roundabout-v0")
+DEMANDS = ("low", "medium", "heavy")
+SHIPPED = Path(__file__).resolve().parent / "data" / DEFAULT_PARAMS_FILE
+
+
+def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig) -> list[Rollout]:
+    return [collect_rollout(s, d, seed, duration_s, cfg)
+            for s in SCENARIOS for d in DEMANDS for seed in seeds]
+
+
+def stack(runs: Sequence[Rollout]) -> tuple[FloatArray, NDArray[np.int8]]:
+    """(S, F) features and (S,) labels of every valid (step, vehicle) sample."""
+    return (np.concatenate([r.features[r.valid] for r in runs]),
+            np.concatenate([r.labels[r.valid] for r in runs]))
+
+
+def predictions(run: Rollout, params: RiskParams, cfg: RiskConfig,
+                seed: int) -> dict[str, FloatArray]:
+    """Each model's and the ensemble's posterior mean at every valid sample of one rollout,
+    running the filters step by step as they would run online."""
+    est = RiskEstimator(params, np.random.default_rng(seed), cfg)
+    out = {name: np.zeros(run.present.shape) for name in (*MODEL_NAMES, "ensemble")}
+    for t in range(run.present.shape[0]):
+        ids, cols = run.step_ids(t)
+        res = est.update_features(ids, run.features[t, cols])
+        out["ensemble"][t, cols] = res.mean
+        for name in MODEL_NAMES:
+            out[name][t, cols] = res.members[name].mean
+    return {name: arr[run.valid] for name, arr in out.items()}
+
+
+def scores(p: FloatArray, y: NDArray[np.int8]) -> dict[str, Any]:
+    rel = reliability(p, y)
+    return {"auroc": auroc(p, y), "brier": brier(p, y), "ece": ece(p, y),
+            "reliability": {"mean_predicted": np.nan_to_num(rel.mean_predicted, nan=-1).tolist(),
+                            "observed_rate": np.nan_to_num(rel.observed_rate, nan=-1).tolist(),
+                            "count": rel.count.tolist()}}
+
+
+def evaluate(train: Sequence[Rollout], calibration_seed: int, test: Sequence[Rollout],
+             cfg: RiskConfig, source: str) -> tuple[RiskParams, dict[str, Any]]:
+    """Fit on ``train`` (rollouts of ``calibration_seed`` held out for calibration), score on
+    ``test``."""
+    x, y = stack(train)
+    held = np.concatenate([np.full(int(r.valid.sum()), r.name.endswith(f"seed{calibration_seed}"))
+                           for r in train])
+    params = fit_params(x, y, FEATURE_NAMES, np.random.default_rng(0), calibration=held,
+                        source=source)
+    preds = [predictions(r, params, cfg, seed=k) for k, r in enumerate(test)]
+    labels = np.concatenate([r.labels[r.valid] for r in test])
+    metrics: dict[str, Any] = {
+        name: scores(np.concatenate([p[name] for p in preds]), labels)
+        for name in (*MODEL_NAMES, "ensemble")}
+    inv_ttc = np.concatenate([r.features[r.valid][:, 0] for r in test])
+    baseline = (inv_ttc > 1.0 / cfg.labels.ttc_threshold_s).astype(float)
+    metrics["ttc_baseline"] = scores(baseline, labels)
+    metrics["data"] = {"train_samples": int(y.size), "train_positive_rate": float(y.mean()),
+                       "test_samples": int(labels.size),
+                       "test_positive_rate": float(labels.mean()),
+                       "test_rollouts": [r.name for r in test]}
+    return params, metrics
+
+
+def plot(metrics: dict[str, Any], path: Path) -> bool:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot([0, 1], [0, 1], "k:", lw=1)
+    for name in (*MODEL_NAMES, "ensemble"):
+        rel = metrics[name]["reliability"]
+        keep = np.asarray(rel["count"]) > 0
+        ax.plot(np.asarray(rel["mean_predicted"])[keep], np.asarray(rel["observed_rate"])[keep],
+                "o-", label=name)
+    ax.set(xlabel="predicted conflict probability", ylabel="observed conflict rate")
+    ax.legend()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def write_json(data: dict[str, Any], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as fh:
+        json.dump(data, fh, indent=2)
+    os.replace(fh.name, path)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="risk-eval", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("risk_eval"))
+    parser.add_argument("--duration-s", type=float, default=180.0)
+    parser.add_argument("--train-seeds", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--test-seeds", type=int, nargs="+", default=[3])
+    parser.add_argument("--refit", action="store_true",
+                        help="replace the shipped parameters with the ones fitted here")
+    args = parser.parse_args(argv)
+    cfg = RiskConfig()
+    train = rollouts(args.train_seeds, args.duration_s, cfg)
+    test = rollouts(args.test_seeds, args.duration_s, cfg)
+    source = (f"SUMO {list(SCENARIOS)} x {list(DEMANDS)}, seeds {args.train_seeds} "
+              f"(calibration seed {args.train_seeds[-1]}), {args.duration_s:.0f} s each, "
+              f"reference IDM AVs, labels {cfg.labels}")
+    params, metrics = evaluate(train, args.train_seeds[-1], test, cfg, source)
+    write_json(metrics, args.out / "metrics.json")
+    plotted = plot(metrics, args.out / "reliability.png")
+    if args.refit:
+        params.save(SHIPPED)
+    for name in (*MODEL_NAMES, "ensemble", "ttc_baseline"):
+        m = metrics[name]
+        print(f"{name:13s} auroc {m['auroc']:.3f}  brier {m['brier']:.4f}  ece {m['ece']:.4f}")
+    print(json.dumps(metrics["data"]))
+    print(f"wrote {args.out / 'metrics.json'}" + (" and reliability.png" if plotted else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
