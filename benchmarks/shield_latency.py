@@ -221,13 +221,31 @@ def _bare_osqp(shield: Shield, record: list[dict[str, np.ndarray]]) -> float:
     return statistics.median(times)
 
 
-def _libsumo_step_s() -> float | None:
-    """One step of a medium-demand highway in libsumo, if the scenarios package has it."""
+def _libsumo_step_s(warmup_steps: int = 900, steps: int = 300) -> float | None:
+    """Median wall time of one bare ``simulation.step()`` of the medium highway in libsumo,
+    after ``warmup_steps`` to fill the road (None if SUMO cannot start here)."""
     try:
-        from scenarios.benchmarking import libsumo_step_time_s  # type: ignore[import-not-found]
-    except ImportError:
+        from scenarios.sumo.world import World
+
+        world = World("highway-merge-v0", np.random.default_rng(0), demand="medium")
+    except (ImportError, OSError) as err:
+        print(f"libsumo step not measured: {err}")
         return None
-    return float(libsumo_step_time_s("highway-merge-v0", demand="medium"))
+    with world:
+        world.start()
+        sumo = world.sumo
+        for _ in range(warmup_steps):
+            sumo.simulationStep()
+        times = []
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            sumo.simulationStep()
+            times.append(time.perf_counter() - t0)
+        vehicles = len(sumo.vehicle.getIDList())
+    print(
+        f"libsumo medium highway: {vehicles} vehicles, step {statistics.median(times) * 1e6:.0f} us"
+    )
+    return statistics.median(times)
 
 
 def _us(value: float | None) -> str:

@@ -46,6 +46,22 @@ def _shield_demo(args: argparse.Namespace) -> int:
     return 1 if collided else 0
 
 
+def _scenarios(args: argparse.Namespace) -> int:
+    from scenarios import DEMAND_LEVELS, demand_table, get_spec, list_scenarios
+
+    table: dict[str, dict[str, dict[str, float]]] = {}
+    for scenario_id, level, entry, vph in demand_table():
+        table.setdefault(scenario_id, {}).setdefault(entry, {})[level] = vph
+    for scenario_id in list_scenarios():
+        spec = get_spec(scenario_id)
+        print(f"{scenario_id}: {spec.description}")
+        print(f"  {'entry':<12}" + "".join(f"{lvl + ' [veh/h]':>16}" for lvl in DEMAND_LEVELS))
+        for entry, by_level in table.get(scenario_id, {}).items():
+            cells = "".join(f"{by_level.get(lvl, 0.0):>16.0f}" for lvl in DEMAND_LEVELS)
+            print(f"  {entry:<12}{cells}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rarl-safe`` (exposed for docs and tests)."""
     parser = argparse.ArgumentParser(
@@ -66,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--backend", default="osqp", help="QP backend (default osqp)")
     demo.add_argument("--max-lines", type=int, default=60, help="lines of detail to print")
     demo.set_defaults(handler=_shield_demo)
+    scen = sub.add_parser(
+        "scenarios",
+        help="list the scenario ids with their demand table",
+        description="The registered SUMO scenarios and the vehicles per hour of each entry at "
+        "every demand level.",
+    )
+    scen.set_defaults(handler=_scenarios)
     return parser
 
 
