@@ -190,3 +190,15 @@ def demand_table() -> list[tuple[str, str, str, float]]:
             for entry, vph in spec.demand_vph[lvl].items():
                 rows.append((sid, lvl, entry, vph))
     return rows
+
+
+def scenario_table() -> list[tuple[str, str, str, tuple[float, ...]]]:
+    """Rows of the scenarios-with-demand table: (scenario id, description, entry edge, veh/h
+    at each level of ``DEMAND_LEVELS``), scenarios sorted, entries in spec order."""
+    rows: list[tuple[str, str, str, tuple[float, ...]]] = []
+    for sid in list_scenarios():
+        spec = SCENARIOS[sid]
+        for entry in spec.entries:
+            rows.append((sid, spec.description, entry,
+                         tuple(spec.demand_vph[lvl].get(entry, 0.0) for lvl in DEMAND_LEVELS)))
+    return rows

@@ -36,7 +36,8 @@ HEAVY = ("torch", "casadi", "libsumo", "cvxpy", "osqp", "z3", "traci")
 
 
 @pytest.mark.parametrize(
-    "module", ["rarl_safe", "rarl_safe.shield", "rarl_safe.cli", "solvers", "scenarios"]
+    "module",
+    ["rarl_safe", "rarl_safe.shield", "rarl_safe.risk", "rarl_safe.cli", "solvers", "scenarios"],
 )
 def test_import_is_light_and_silent(module: str) -> None:
     code = (

@@ -21,6 +21,8 @@ DIVERGE_WIDTH_M = 2.5  # paths further apart than this no longer overlap (vehicl
 @dataclass
 class NetInfo:
     lane_length: dict[str, float] = field(default_factory=dict)
+    lane_speed_mps: dict[str, float] = field(default_factory=dict)  # speed limit
+    edge_lanes: dict[str, int] = field(default_factory=dict)  # number of lanes per edge
     # internal lane -> concatenated polyline of its path (K, 2)
     path_shape: dict[str, np.ndarray] = field(default_factory=dict)
     # internal lane -> incoming normal lane of the connection it belongs to
@@ -105,6 +107,8 @@ def load_netinfo(net_file: Path) -> NetInfo:
         for lane in edge.iter("lane"):
             lid = lane.get("id", "")
             info.lane_length[lid] = float(lane.get("length", "0"))
+            info.lane_speed_mps[lid] = float(lane.get("speed", "13.89"))
+            info.edge_lanes[edge.get("id", "")] = info.edge_lanes.get(edge.get("id", ""), 0) + 1
             lane_shape[lid] = _shape(lane.get("shape", ""))
             if func == "crossing":
                 crossing_lanes[edge.get("id", "")] = (lane_shape[lid],

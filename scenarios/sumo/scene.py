@@ -21,7 +21,7 @@ from scenarios.sumo.context import ObstacleKind
 # TraCI variable codes (traci.constants), kept here so importing needs no SUMO package.
 VAR_SPEED, VAR_ROAD_ID, VAR_LANE_ID, VAR_LANE_INDEX = 64, 80, 81, 82
 VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION, VAR_LEADER = 86, 66, 114, 104
-VAR_ROUTE_INDEX = 105
+VAR_ROUTE_INDEX, VAR_ANGLE = 105, 67
 BASE_VARS: tuple[int, ...] = (VAR_SPEED, VAR_ROAD_ID, VAR_LANE_ID, VAR_LANE_INDEX,
                               VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION)
 
@@ -58,13 +58,25 @@ class Scene:
     conflict_foe_dist_m: np.ndarray  # (C,) foe front to the conflict point (<0: past it)
     conflict_ego_yields: np.ndarray  # (C,) bool: became a leader -1 obstacle
     context: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    # (M,) bool: the follower overlaps its leader (SUMO reported a negative distance, e.g.
+    # during a collision with action "warn"); such rows have gap_m == 0
+    overlap: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    # (K,) bool: the lateral neighbour is alongside (negative longitudinal gap); lat_gap_m == 0
+    lat_overlap: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    # (N,) SUMO angle in degrees (0 = north, clockwise) for controlled vehicles, NaN otherwise
+    heading_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n(self) -> int:
         return len(self.ids)
 
     def index(self) -> dict[str, int]:
-        return {v: i for i, v in enumerate(self.ids)}
+        """id -> index (built once per scene; do not mutate ``ids`` afterwards)."""
+        got: dict[str, int] | None = self.__dict__.get("_index")
+        if got is None:
+            got = {v: i for i, v in enumerate(self.ids)}
+            self.__dict__["_index"] = got
+        return got
 
     @property
     def controlled_idx(self) -> np.ndarray:
@@ -86,13 +98,30 @@ class ObstacleRows:
 
     bulk: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
 
+    bulk_overlap: list[np.ndarray] = field(default_factory=list)
+
     def extend(self, pairs: np.ndarray, gaps: np.ndarray, kind: ObstacleKind) -> None:
-        self.bulk.append((pairs, gaps, np.full(len(gaps), int(kind), dtype=np.int8)))
+        """Add rows; a negative gap (overlap) is reported as 0 and flagged in ``overlap()``."""
+        gaps = np.asarray(gaps, dtype=float)
+        over = gaps < 0.0
+        self.bulk.append((pairs, np.maximum(gaps, 0.0),
+                          np.full(len(gaps), int(kind), dtype=np.int8)))
+        self.bulk_overlap.append(over)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if not self.pairs:
+            if len(self.bulk) == 1:
+                return self.bulk[0]
+            if not self.bulk:
+                return _i2([]), _f([]), np.zeros(0, dtype=np.int8)
         parts = [*self.bulk, (_i2(self.pairs), _f(self.gaps), np.array(self.kinds, dtype=np.int8))]
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                 np.concatenate([p[2] for p in parts]))
+
+    def overlap(self) -> np.ndarray:
+        """(M,) bool aligned with ``arrays()``: rows whose raw gap was negative."""
+        parts = [*self.bulk_overlap, np.zeros(len(self.pairs), dtype=bool)]
+        return np.concatenate(parts)
 
 
 def leader_rows(ids: list[str], subs: dict[str, dict[int, Any]], min_gap: np.ndarray,
@@ -161,4 +190,7 @@ def lateral_rows(sumo: Any, ctrl: list[int], ids: list[str], min_gap: dict[str, 
                 side.append(s)
                 role.append(r)
                 gaps.append(float(dist) + (min_gap[vid] if r == 1 else min_gap[other]))
-    return (_i2(pairs), np.array(side, dtype=np.int8), np.array(role, dtype=np.int8), _f(gaps))
+    gap = _f(gaps)
+    # a neighbour alongside (overlapping longitudinally) has a negative gap: report 0, flag it
+    return (_i2(pairs), np.array(side, dtype=np.int8), np.array(role, dtype=np.int8),
+            np.maximum(gap, 0.0), gap < 0.0)

@@ -38,6 +38,7 @@ from scenarios.sumo.junctions import junction_rows
 from scenarios.sumo.netinfo import NetInfo, load_netinfo
 from scenarios.sumo.scene import (
     BASE_VARS,
+    VAR_ANGLE,
     VAR_LANE_ID,
     VAR_LANE_INDEX,
     VAR_LEADER,
@@ -160,16 +161,16 @@ class World:
 
     def close(self) -> None:
         """Release SUMO (idempotent)."""
-        if self._sumo is not None:
-            try:
+        try:
+            if self._sumo is not None:
                 self._sumo.close()
-            finally:
-                self._sumo = None
-                if _ACTIVE.get("libsumo") is self:
-                    del _ACTIVE["libsumo"]
-        if self._tmp is not None:
-            self._tmp.cleanup()
-            self._tmp = None
+        finally:
+            self._sumo = None
+            if _ACTIVE.get("libsumo") is self:
+                del _ACTIVE["libsumo"]
+            if self._tmp is not None:
+                self._tmp.cleanup()
+                self._tmp = None
 
     def __enter__(self) -> World:
         return self
@@ -230,7 +231,7 @@ class World:
         self._ctrl[vid] = ctrl
         self._len[vid] = float(veh.getLength(vid))
         self._min_gap[vid] = float(veh.getMinGap(vid))
-        veh.subscribe(vid, (*BASE_VARS, VAR_ROUTE_INDEX) if ctrl else BASE_VARS)
+        veh.subscribe(vid, (*BASE_VARS, VAR_ROUTE_INDEX, VAR_ANGLE) if ctrl else BASE_VARS)
         veh.subscribeLeader(vid, self.leader_lookahead_m)
         if ctrl:
             self._routes[vid] = tuple(veh.getRoute(vid))
@@ -279,7 +280,8 @@ class World:
             controlled=controlled, pairs=pairs, gap_m=gaps, pair_kind=kinds,
             lat_pairs=lat[0], lat_side=lat[1], lat_role=lat[2], lat_gap_m=lat[3],
             conflicts=conf[0], conflict_ego_dist_m=conf[1], conflict_foe_dist_m=conf[2],
-            conflict_ego_yields=conf[3],
+            conflict_ego_yields=conf[3], overlap=rows.overlap(), lat_overlap=lat[4],
+            heading_deg=np.array([s.get(VAR_ANGLE, np.nan) for s in vals], dtype=float).reshape(n),
         )
         scene.context = label_contexts(n, speed, pairs, gaps, kinds, merge, entry, since_lc,
                                        controlled)

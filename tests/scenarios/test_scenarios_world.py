@@ -12,6 +12,7 @@ import pytest
 from scenarios.registry import list_scenarios
 from scenarios.sumo import Context, ObstacleKind, World, WorldAlreadyRunning
 from scenarios.sumo.reference import idm_accel
+from scenarios.sumo.scene import ObstacleRows
 
 pytest.importorskip("libsumo")
 
@@ -180,3 +181,28 @@ def test_traci_backend_same_api() -> None:
         for _ in range(100):
             sc = w.step(idm_accel(sc, 10.0))
         assert sc.n > 0 and sc.pairs.shape[1] == 2
+
+
+def test_overlapping_vehicles_have_gap_zero_and_are_flagged() -> None:
+    rows = ObstacleRows()
+    rows.extend(np.array([[0, 1], [2, 1]]), np.array([5.0, -2.96]), ObstacleKind.VEHICLE)
+    rows.add(0, -1, 3.0, ObstacleKind.RED_LIGHT)
+    pairs, gaps, kinds = rows.arrays()
+    assert gaps.tolist() == [5.0, 0.0, 3.0]
+    assert rows.overlap().tolist() == [False, True, False]
+    assert pairs.shape == (3, 2) and kinds.tolist() == [0, 0, 1]
+    # in SUMO: AVs flooring it collide; with action "warn" the vehicles stay overlapped
+    seen_overlap = False
+    with World("highway-merge-v0", np.random.default_rng(0), demand="heavy", av_share=0.5,
+               duration_s=120) as w:
+        sc = w.start()
+        for _ in range(1500):
+            sc = w.step(np.where(sc.controlled, 3.0, np.nan))
+            assert (sc.gap_m >= 0.0).all() and (sc.lat_gap_m >= 0.0).all()
+            assert sc.overlap.shape == sc.gap_m.shape and sc.overlap.dtype == bool
+            assert sc.lat_overlap.shape == sc.lat_gap_m.shape
+            assert (sc.gap_m[sc.overlap] == 0.0).all()
+            seen_overlap |= bool(sc.overlap.any())
+            if seen_overlap and w.collisions.events:
+                break
+    assert seen_overlap

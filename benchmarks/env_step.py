@@ -1,0 +1,191 @@
+"""Steps per second of the environment against bare libsumo stepping, same vehicles controlled.
+
+For every scenario and demand level, in one run:
+
+1. *calibration*: the human-only world is stepped for ``--warmup-s`` + the window to count the
+   vehicles present; ``av_share`` is set to 20 / that count (at most 1) so that about 20
+   vehicles are controlled (fewer where the network holds fewer vehicles in all);
+2. *env*: ``scenarios.make`` with that share; the agents drive the reference IDM (computed
+   from the world's scene, outside the timing) for ``--warmup-s``, then ``--steps`` calls of
+   ``env.step`` are timed (scene extraction, observations, rewards, costs, commands);
+   every command the env sends to SUMO is recorded;
+3. *bare*: the same SUMO run (same demand files and seed) stepped with plain libsumo: speed
+   and lane-change modes set on departure, the recorded ``setSpeed`` / ``changeLaneRelative``
+   calls replayed, ``simulationStep``; nothing read back. The replay reproduces the env's
+   trajectory (checked by the vehicle count at the end).
+
+The ratio env / bare steps per second is printed and written (atomically) to
+``benchmarks/results/env_step.json``; the target is at least 0.5.
+
+Usage: python benchmarks/env_step.py [--steps 600] [--warmup-s 100] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scenarios import DEMAND_LEVELS, list_scenarios, make
+from scenarios.drivers import is_av_type
+from scenarios.env import ScenarioEnv
+from scenarios.sumo import World
+from scenarios.sumo.reference import idm_accel
+from scenarios.sumo.world import LANE_CHANGE_MODE_NO_AUTONOMY, SPEED_MODE_ALL_CHECKS_OFF
+
+TARGET_CONTROLLED = 20
+SEED = 0
+Commands = dict[int, list[tuple[str, float, int]]]  # step -> [(vehicle, speed, lane change)]
+
+
+def _world(sid: str, demand: str, av_share: float, duration_s: float) -> World:
+    """A world drawn exactly as the env draws it (same generator, same arguments)."""
+    return World(sid, np.random.default_rng(SEED), demand=demand, av_share=av_share,
+                 duration_s=duration_s, collision_action="remove")
+
+
+def calibrate_share(sid: str, demand: str, seconds: float) -> float:
+    with _world(sid, demand, 0.0, seconds) as w:
+        w.start()
+        sumo, counts = w.sumo, []
+        for k in range(round(seconds / w.dt)):
+            sumo.simulationStep()
+            if k % 10 == 0:
+                counts.append(sumo.vehicle.getIDCount())
+    present = float(np.mean(counts[len(counts) // 3:])) if counts else 0.0
+    return min(1.0, TARGET_CONTROLLED / max(present, 1.0))
+
+
+def _v0(env: ScenarioEnv) -> float:
+    return 30.0 if env.spec.family == "highway-merge" else 13.0
+
+
+def run_env(sid: str, demand: str, share: float, warmup_s: float, steps: int,
+            ) -> tuple[float, float, Commands, int]:
+    """(env step time [s], mean controlled present, recorded commands, vehicles at the end)."""
+    dt = 0.1
+    env = make(sid, demand=demand, av_share=share, seed=SEED,
+               episode_s=warmup_s + steps * dt + 60.0)
+    cmds: Commands = {}
+    real_step = env.world.step
+
+    def recording_step(accel: np.ndarray | None = None,
+                       lane_change: np.ndarray | None = None) -> Any:
+        sc = env.world.scene
+        assert sc is not None
+        k = round(env.world.time_s / dt)
+        rec = []
+        for i in sc.controlled_idx:
+            a = np.nan if accel is None else accel[i]
+            lc = 0 if lane_change is None else int(lane_change[i])
+            if np.isfinite(a) or lc:
+                v = max(0.0, float(sc.speed_mps[i] + a * dt)) if np.isfinite(a) else -1.0
+                rec.append((sc.ids[i], v, lc))
+        cmds[k] = rec
+        return real_step(accel, lane_change)
+
+    env.world.step = recording_step  # type: ignore[method-assign]
+    try:
+        env.reset()
+        elapsed, ctrl = 0.0, []
+        k = 0
+        while env.agents and k < round(warmup_s / dt) + steps:
+            sc = env.world.scene
+            assert sc is not None
+            acc = idm_accel(sc, _v0(env))
+            idx = sc.index()
+            actions = {a: np.array([acc[idx[a]], 0.0]) for a in env.agents}
+            t0 = time.perf_counter()
+            env.step(actions)
+            t1 = time.perf_counter()
+            if env.world.time_s > warmup_s:
+                elapsed += t1 - t0
+                ctrl.append(len(env.agents))
+            k += 1
+        n_end = int(env.world.sumo.vehicle.getIDCount()) if env.world._sumo else -1
+        end_step = round(env.world.time_s / dt)
+    finally:
+        env.close()
+    cmds = {s: c for s, c in cmds.items() if s < end_step}
+    return elapsed / max(len(ctrl), 1), float(np.mean(ctrl)) if ctrl else 0.0, cmds, n_end
+
+
+def run_bare(sid: str, demand: str, share: float, warmup_s: float, steps: int,
+             cmds: Commands) -> tuple[float, int]:
+    """(bare step time [s] over the same window, vehicles at the end)."""
+    with _world(sid, demand, share, warmup_s + steps * 0.1 + 60.0) as w:
+        w.start()
+        sumo, dt = w.sumo, w.dt
+        veh, sim = sumo.vehicle, sumo.simulation
+        last = max(cmds) if cmds else 0
+        elapsed, timed = 0.0, 0
+        for k in range(last + 1):
+            t0 = time.perf_counter()
+            for vid in sim.getDepartedIDList():
+                if is_av_type(veh.getTypeID(vid)):
+                    veh.setSpeedMode(vid, SPEED_MODE_ALL_CHECKS_OFF)
+                    veh.setLaneChangeMode(vid, LANE_CHANGE_MODE_NO_AUTONOMY)
+            for vid, v, lc in cmds.get(k, ()):
+                if v >= 0.0:
+                    veh.setSpeed(vid, v)
+                if lc:
+                    veh.changeLaneRelative(vid, lc, dt)
+            sumo.simulationStep()
+            t1 = time.perf_counter()
+            if (k + 1) * dt > warmup_s + 1e-9:
+                elapsed += t1 - t0
+                timed += 1
+        n_end = int(veh.getIDCount())
+    return elapsed / max(timed, 1), n_end
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=600)
+    parser.add_argument("--warmup-s", type=float, default=100.0)
+    parser.add_argument("--scenarios", nargs="+", default=list_scenarios())
+    parser.add_argument("--demands", nargs="+", default=list(DEMAND_LEVELS))
+    parser.add_argument("--out", type=Path,
+                        default=Path(__file__).parent / "results" / "env_step.json")
+    args = parser.parse_args()
+    rows: list[dict[str, Any]] = []
+    print(f"{'scenario':<18}{'demand':<8}{'ctrl':>6}{'env st/s':>10}{'bare st/s':>11}"
+          f"{'ratio':>7}  same run")
+    for sid in args.scenarios:
+        for demand in args.demands:
+            share = calibrate_share(sid, demand, args.warmup_s + args.steps * 0.1)
+            t_env, ctrl, cmds, n_env = run_env(sid, demand, share, args.warmup_s, args.steps)
+            t_bare, n_bare = run_bare(sid, demand, share, args.warmup_s, args.steps, cmds)
+            row = {"scenario": sid, "demand": demand, "av_share": share,
+                   "controlled_mean": ctrl, "env_steps_per_s": 1.0 / t_env,
+                   "bare_steps_per_s": 1.0 / t_bare, "ratio": t_bare / t_env,
+                   "env_step_us": t_env * 1e6, "bare_step_us": t_bare * 1e6,
+                   "same_trajectory": n_env == n_bare}
+            rows.append(row)
+            print(f"{sid:<18}{demand:<8}{ctrl:>6.1f}{row['env_steps_per_s']:>10.0f}"
+                  f"{row['bare_steps_per_s']:>11.0f}{row['ratio']:>7.2f}  "
+                  f"{row['same_trajectory']}")
+    ratios = [r["ratio"] for r in rows]
+    result = {"target_ratio": 0.5, "min_ratio": min(ratios), "median_ratio":
+              float(np.median(ratios)), "steps": args.steps, "warmup_s": args.warmup_s,
+              "machine": platform.platform(), "python": platform.python_version(),
+              "rows": rows}
+    print(f"ratio env/bare: min {result['min_ratio']:.2f}, median {result['median_ratio']:.2f}"
+          " (target >= 0.5)")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=args.out.parent, prefix=".env_step.", suffix=".json")
+    with os.fdopen(fd, "w") as f:
+        json.dump(result, f, indent=2)
+    os.replace(tmp, args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
