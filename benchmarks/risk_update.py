@@ -6,7 +6,10 @@ Measured in one run:
   Kalman, logistic, ensemble) at N=1000, K=256;
 - feature extraction at N=1000;
 - the whole per-step risk update for 20 vehicles (features from the scene + estimator), against
-  one libsumo step of the medium highway-merge scenario (when libsumo is available).
+  one libsumo step of the medium highway-merge scenario (when libsumo is available): with the
+  default K = 64 particles, with K = 256, and with the members of ensemble weight 0 skipped
+  (``EnsembleConfig.update_unweighted_members = False``); and its parts (features, particle
+  filter) at 20 vehicles.
 
 Prints a table and writes JSON atomically. Usage:
 python benchmarks/risk_update.py [--repeats 50] [--out FILE]
@@ -28,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from rarl_safe.risk import FEATURE_NAMES, FeatureExtractor, RiskEstimator, load_default_params
-from rarl_safe.risk.config import ParticleFilterConfig
+from rarl_safe.risk.config import EnsembleConfig, ParticleFilterConfig, RiskConfig
 from rarl_safe.risk.particle import ParticleFilter
 
 
@@ -108,7 +111,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     estimator = RiskEstimator(params, np.random.default_rng(2))
     small = traffic_scene(20, rng)
     small_estimator = RiskEstimator(params, np.random.default_rng(3))
+    k256 = RiskEstimator(params, np.random.default_rng(3),
+                         RiskConfig(particle=ParticleFilterConfig(n_particles=256)))
+    lean = RiskEstimator(params, np.random.default_rng(3),
+                         RiskConfig(ensemble=EnsembleConfig(update_unweighted_members=False)))
+    small_features = FeatureExtractor().extract(small)
+    small_llr = params.log_likelihood_ratio(params.standardise(small_features))
+    small_pf = ParticleFilter(ParticleFilterConfig(), params.base_rate, 0.9,
+                              np.random.default_rng(4), evidence_weight=1.0)
+    small_extractor = FeatureExtractor()
     result: dict[str, Any] = {
+        "default_n_particles": ParticleFilterConfig().n_particles,
+        "particle_evidence_weight": params.particle_evidence_weight,
+        "ensemble_weights": params.ensemble_weights.tolist(),
         "n_particles": 256,
         "features": list(FEATURE_NAMES),
         "pf_update_n1000_s": median_s(lambda: pf.update(big.ids, llr), args.repeats),
@@ -117,11 +132,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "feature_extraction_n1000_s": median_s(
             lambda: FeatureExtractor().extract(big), max(args.repeats // 5, 3)),
         "risk_step_n20_s": median_s(lambda: small_estimator.update(small), args.repeats * 4),
+        "risk_step_n20_k256_s": median_s(lambda: k256.update(small), args.repeats * 4),
+        "risk_step_n20_weighted_members_only_s": median_s(lambda: lean.update(small),
+                                                          args.repeats * 4),
+        "feature_extraction_n20_s": median_s(lambda: small_extractor.extract(small),
+                                             args.repeats * 4),
+        "pf_update_n20_k64_s": median_s(lambda: small_pf.update(small.ids, small_llr),
+                                        args.repeats * 4),
     }
     sumo = libsumo_step_s(args.repeats * 4)
     result["libsumo_step_highway_medium_s"] = sumo
-    result["risk_step_n20_over_libsumo_step"] = (
-        result["risk_step_n20_s"] / sumo if sumo else None)
+    for key in ("risk_step_n20", "risk_step_n20_k256", "risk_step_n20_weighted_members_only"):
+        result[f"{key}_over_libsumo_step"] = result[f"{key}_s"] / sumo if sumo else None
     for key, value in result.items():
         if isinstance(value, float):
             print(f"{key:45s} {value * 1e3:10.3f} ms" if key.endswith("_s") else

@@ -62,6 +62,12 @@ def _scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+def _risk_eval(args: argparse.Namespace) -> int:
+    from rarl_safe.risk import evaluate
+
+    return evaluate.run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rarl-safe`` (exposed for docs and tests)."""
     parser = argparse.ArgumentParser(
@@ -89,6 +95,17 @@ def build_parser() -> argparse.ArgumentParser:
         "every demand level.",
     )
     scen.set_defaults(handler=_scenarios)
+    risk_eval = sub.add_parser(
+        "risk-eval",
+        help="fit and evaluate the risk models on SUMO rollouts (and recorded scenes)",
+        description="Collect labelled SUMO rollouts of every scenario family and demand, fit "
+        "the risk models, and write metrics.json (AUROC, Brier, ECE per model and the TTC "
+        "baseline, context accuracy) and the reliability diagram to --out.",
+    )
+    from rarl_safe.risk.evaluate import add_arguments
+
+    add_arguments(risk_eval)
+    risk_eval.set_defaults(handler=_risk_eval)
     return parser
 
 

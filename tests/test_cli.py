@@ -14,7 +14,10 @@ def test_shield_demo_runs_and_reports(capsys: pytest.CaptureFixture[str]) -> Non
     assert "barrier" in out  # at least one intervention explained
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["shield-demo", "--help"], ["scenarios", "--help"]])
+@pytest.mark.parametrize(
+    "argv",
+    [["--help"], ["shield-demo", "--help"], ["scenarios", "--help"], ["risk-eval", "--help"]],
+)
 def test_help_everywhere(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_info:
         main(argv)

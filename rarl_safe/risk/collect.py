@@ -8,12 +8,14 @@ only when a rollout runs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rarl_safe.risk.config import RiskConfig
+from rarl_safe.risk.context_features import CONTEXT_FEATURE_NAMES, ContextFeatureTracker
 from rarl_safe.risk.features import N_FEATURES, FeatureExtractor
 from rarl_safe.risk.labels import conflict_events, future_conflict_labels, time_to_collision_s
 from rarl_safe.risk.scene import check_scene
@@ -37,6 +39,26 @@ class Rollout:
     """(T, V) future-conflict labels."""
     valid: NDArray[np.bool_]
     """(T, V) present and not censored by the end of the rollout."""
+    context_features: FloatArray
+    """(T, V, C) :data:`~rarl_safe.risk.context_features.CONTEXT_FEATURE_NAMES` (0 where
+    absent)."""
+    context: NDArray[np.int8]
+    """(T, V) the SUMO bridge's ground-truth context label; -1 where absent or uncontrolled."""
+
+    def save(self, path: Path) -> None:
+        """Write the arrays to one ``.npz`` file."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, name=np.array(self.name), ids=np.array(self.ids),
+                            **{f.name: getattr(self, f.name) for f in fields(self)
+                               if f.name not in ("name", "ids")})
+
+    @classmethod
+    def load(cls, path: Path) -> Rollout:
+        """Read a rollout written by :meth:`save`."""
+        with np.load(path) as data:
+            values = {k: data[k] for k in data.files}
+        return cls(name=str(values.pop("name")), ids=tuple(str(v) for v in values.pop("ids")),
+                   **values)
 
     def step_ids(self, t: int) -> tuple[list[str], NDArray[np.int64]]:
         """Ids of the vehicles present at step t and their columns."""
@@ -51,8 +73,10 @@ def collect_rollout(scenario: str, demand: str, seed: int, duration_s: float,
     from scenarios.sumo.reference import idm_accel
 
     extractor = FeatureExtractor(cfg.features, cfg.aggressiveness)
+    context_tracker = ContextFeatureTracker(cfg.dt_s)
     column: dict[str, int] = {}
-    rows: list[tuple[NDArray[np.int64], FloatArray, FloatArray, NDArray[np.bool_]]] = []
+    rows: list[tuple[NDArray[np.int64], FloatArray, FloatArray, NDArray[np.bool_],
+                     FloatArray, NDArray[np.int8]]] = []
     controlled: dict[str, bool] = {}
     with World(scenario, np.random.default_rng(seed), demand=demand, av_share=av_share,
                duration_s=duration_s + 60.0, step_length=cfg.dt_s) as world:
@@ -64,6 +88,7 @@ def collect_rollout(scenario: str, demand: str, seed: int, duration_s: float,
             # "warn" leaves them in place): treated as touching, which the features cap.
             checked = check_scene(replace(scene, gap_m=np.maximum(scene.gap_m, 0.0)))
             x = extractor.extract(checked)
+            cx = context_tracker.extract(checked, scene)
             ttc = time_to_collision_s(checked)
             events = world.collisions.events[seen_events:]
             seen_events = len(world.collisions.events)
@@ -73,18 +98,21 @@ def collect_rollout(scenario: str, demand: str, seed: int, duration_s: float,
                             dtype=np.int64)
             for vid, ctrl in zip(checked.ids, checked.controlled, strict=True):
                 controlled[vid] = bool(ctrl)
-            rows.append((cols, x, ttc, collided))
+            rows.append((cols, x, ttc, collided, cx, np.asarray(scene.context, dtype=np.int8)))
     steps, vehicles = len(rows), len(column)
     features = np.zeros((steps, vehicles, N_FEATURES))
     present = np.zeros((steps, vehicles), dtype=bool)
     ttc_all = np.full((steps, vehicles), np.inf)
     collided_all = np.zeros((steps, vehicles), dtype=bool)
-    for t, (cols, x, ttc, collided) in enumerate(rows):
+    context_x = np.zeros((steps, vehicles, len(CONTEXT_FEATURE_NAMES)))
+    context = np.full((steps, vehicles), -1, dtype=np.int8)
+    for t, (cols, x, ttc, collided, cx, ctx) in enumerate(rows):
         features[t, cols], present[t, cols] = x, True
+        context_x[t, cols], context[t, cols] = cx, ctx
         ttc_all[t, cols], collided_all[t, cols] = ttc, collided
     labels, valid = future_conflict_labels(conflict_events(ttc_all, collided_all, cfg.labels),
                                            present, cfg.dt_s, cfg.labels)
     ids = tuple(sorted(column, key=column.__getitem__))
     return Rollout(name=f"{scenario}/{demand}/seed{seed}", ids=ids, features=features,
                    present=present, controlled=np.array([controlled[v] for v in ids]),
-                   labels=labels, valid=valid)
+                   labels=labels, valid=valid, context_features=context_x, context=context)

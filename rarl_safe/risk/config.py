@@ -102,8 +102,8 @@ class AggressivenessConfig:
 class ParticleFilterConfig:
     """Particle filter over the latent risk in logit space."""
 
-    n_particles: int = 256
-    """K, particles per vehicle."""
+    n_particles: int = 64
+    """K, particles per vehicle (64: docs/risk.md compares it with 256 on held-out data)."""
     walk_std: float = 0.25
     """Standard deviation of the logit random walk per step."""
     mean_reversion: float = 0.02
@@ -153,17 +153,22 @@ class KalmanConfig:
 class EnsembleConfig:
     """How the member models' posteriors are combined."""
 
-    weights: tuple[float, float, float] = (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0)
-    """Weights of (particle filter, Kalman update, logistic model); normalised to sum 1."""
+    weights: tuple[float, float, float] | None = None
+    """Weights of (particle filter, Kalman update, logistic model), normalised to sum 1;
+    None = the stacking weights fitted with the parameters (``RiskParams.ensemble_weights``)."""
     quantile: float = 0.9
     """Level of the reported upper quantile."""
+    update_unweighted_members: bool = True
+    """False: members whose ensemble weight is 0 are not run (they are then absent from
+    ``RiskEstimate.members``); the ensemble is unchanged and the step is cheaper."""
     shield_statistic: str = "upper_quantile"
     """What ``RiskEstimate.for_shield`` hands the shield: "upper_quantile" (default:
     uncertainty widens the margins) or "mean"."""
 
     def __post_init__(self) -> None:
-        if len(self.weights) != 3 or any(not (math.isfinite(w) and w >= 0.0)
-                                         for w in self.weights) or sum(self.weights) <= 0.0:
+        w_ok = self.weights is None or (len(self.weights) == 3 and all(
+            math.isfinite(w) and w >= 0.0 for w in self.weights) and sum(self.weights) > 0.0)
+        if not w_ok:
             raise ValueError(f"EnsembleConfig.weights must be 3 non-negative numbers with a "
                              f"positive sum, got {self.weights!r}")
         if not 0.5 <= self.quantile < 1.0:

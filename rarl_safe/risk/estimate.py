@@ -56,11 +56,13 @@ class RiskEstimate:
 
 
 def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
-            cfg: EnsembleConfig) -> RiskEstimate:
-    """Average the members with ``cfg.weights``: the mean and variance of their mixture, and
-    the weighted average of their quantiles (a mixture's own quantile would need every
-    member's CDF; averaging quantiles is the usual cheap bound-respecting substitute)."""
-    weights = np.asarray(cfg.weights, dtype=float)
+            cfg: EnsembleConfig, fitted_weights: FloatArray | None = None) -> RiskEstimate:
+    """Average the members with ``cfg.weights`` (or, when None, ``fitted_weights``, else
+    equal weights): the mean and variance of their mixture, and the weighted average of their
+    quantiles (a mixture's own quantile would need every member's CDF; averaging quantiles is
+    the usual cheap bound-respecting substitute)."""
+    chosen = cfg.weights if cfg.weights is not None else fitted_weights
+    weights = np.asarray(chosen if chosen is not None else np.ones(3), dtype=float)
     weights = weights / weights.sum()
     mean = sum(w * members[m].mean for w, m in zip(weights, MODEL_NAMES, strict=True))
     second = sum(w * (members[m].variance + members[m].mean ** 2)

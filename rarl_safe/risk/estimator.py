@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk.calibration import calibrate
 from rarl_safe.risk.config import RiskConfig
-from rarl_safe.risk.estimate import RiskEstimate, check_features, combine
+from rarl_safe.risk.estimate import (
+    MODEL_NAMES,
+    ModelEstimate,
+    RiskEstimate,
+    check_features,
+    combine,
+)
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
 from rarl_safe.risk.kalman import KalmanRisk
 from rarl_safe.risk.logistic import logistic_estimate
@@ -36,7 +44,8 @@ class RiskEstimator:
         self.params = params
         self.extractor = FeatureExtractor(self.cfg.features, self.cfg.aggressiveness, shield_cfg)
         quantile = self.cfg.ensemble.quantile
-        self.particle = ParticleFilter(self.cfg.particle, params.base_rate, quantile, rng)
+        self.particle = ParticleFilter(self.cfg.particle, params.base_rate, quantile, rng,
+                                       params.particle_evidence_weight)
         self.kalman = KalmanRisk(self.cfg.kalman, params, quantile)
 
     def update(self, scene: RiskScene) -> RiskEstimate:
@@ -49,9 +58,24 @@ class RiskEstimator:
         raw = check_features(ids, features, FEATURE_NAMES)
         standardised = self.params.standardise(raw)
         quantile = self.cfg.ensemble.quantile
-        members = {
-            "particle": self.particle.update(ids, self.params.log_likelihood_ratio(standardised)),
-            "kalman": self.kalman.update(ids, standardised),
-            "logistic": logistic_estimate(self.params, standardised, quantile),
-        }
-        return combine(ids, members, self.cfg.ensemble)
+        ens = self.cfg.ensemble
+        weights = np.asarray(ens.weights if ens.weights is not None
+                             else self.params.ensemble_weights, dtype=float)
+        run = [ens.update_unweighted_members or w > 0.0 for w in weights]
+        maps = self.params.member_calibration
+        members: dict[str, ModelEstimate] = {}
+        if run[0]:
+            members["particle"] = self.particle.update(
+                ids, self.params.log_likelihood_ratio(standardised))
+        if run[1]:
+            members["kalman"] = self.kalman.update(ids, standardised)
+        if run[2]:
+            members["logistic"] = logistic_estimate(self.params, standardised, quantile)
+        members = {name: calibrate(est, float(maps[MODEL_NAMES.index(name), 0]),
+                                   float(maps[MODEL_NAMES.index(name), 1]))
+                   for name, est in members.items()}
+        zero = np.zeros(len(ids))
+        skipped = ModelEstimate(mean=zero, variance=zero, upper_quantile=zero)
+        full = {name: members.get(name, skipped) for name in MODEL_NAMES}
+        out = combine(ids, full, ens, self.params.ensemble_weights)
+        return replace(out, members=members)

@@ -1,9 +1,12 @@
 """``risk-eval``: collect labelled SUMO rollouts, (re)fit the models, score them on held-out seeds.
 
 Writes ``metrics.json`` to ``--out`` (per model: ``auroc``, ``brier``, ``ece``; the
-thresholded-TTC baseline under ``ttc_baseline``; reliability-diagram data) and, when matplotlib
-is installed, ``reliability.png``. ``--refit`` also replaces the shipped parameters
-(``rarl_safe/risk/data/risk_params.json``). Wire into the CLI as ``main(argv)``.
+thresholded-TTC baseline under ``ttc_baseline``; reliability-diagram data; ``calibration``,
+the sequence-calibration search; ``context``, the context recogniser's accuracy and confusion
+matrices; ``replay``, the metrics on recorded NGSIM scenes when ``--replay-data`` is given)
+and, when matplotlib is installed, ``reliability.png``. ``--refit`` also replaces the shipped
+parameters (``rarl_safe/risk/data/risk_params.json``, ``context_params.json``).
+``--cache DIR`` keeps the rollouts as ``.npz`` files. Wire into the CLI as ``main(argv)``.
 """
 
 from __future__ import annotations
@@ -19,8 +22,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk.calibration import fit_sequence_calibration
 from rarl_safe.risk.collect import Rollout, collect_rollout
 from rarl_safe.risk.config import RiskConfig
+from rarl_safe.risk.context import CONTEXT_PARAMS_FILE
+from rarl_safe.risk.context_eval import context_metrics
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
 from rarl_safe.risk.features import FEATURE_NAMES
@@ -34,9 +40,25 @@ DEMANDS = ("low", "medium", "heavy")
 SHIPPED = Path(__file__).resolve().parent / "data" / DEFAULT_PARAMS_FILE
 
 
-def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig) -> list[Rollout]:
-    return [collect_rollout(s, d, seed, duration_s, cfg)
-            for s in SCENARIOS for d in DEMANDS for seed in seeds]
+CONTEXT_SHIPPED = SHIPPED.parent / CONTEXT_PARAMS_FILE
+
+
+def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
+             cache: Path | None = None) -> list[Rollout]:
+    """Every scenario x demand x seed; read from / written to ``cache`` when given."""
+    out = []
+    for s in SCENARIOS:
+        for d in DEMANDS:
+            for seed in seeds:
+                path = cache / f"{s}_{d}_seed{seed}_{duration_s:.0f}.npz" if cache else None
+                if path is not None and path.is_file():
+                    out.append(Rollout.load(path))
+                    continue
+                run = collect_rollout(s, d, seed, duration_s, cfg)
+                if path is not None:
+                    run.save(path)
+                out.append(run)
+    return out
 
 
 def stack(runs: Sequence[Rollout]) -> tuple[FloatArray, NDArray[np.int8]]:
@@ -70,13 +92,16 @@ def scores(p: FloatArray, y: NDArray[np.int8]) -> dict[str, Any]:
 
 def evaluate(train: Sequence[Rollout], calibration_seed: int, test: Sequence[Rollout],
              cfg: RiskConfig, source: str) -> tuple[RiskParams, dict[str, Any]]:
-    """Fit on ``train`` (rollouts of ``calibration_seed`` held out for calibration), score on
-    ``test``."""
+    """Fit on ``train`` (rollouts of ``calibration_seed`` held out for calibration, and for
+    the sequence calibration of the filters and the stacking weights), score on ``test``."""
     x, y = stack(train)
-    held = np.concatenate([np.full(int(r.valid.sum()), r.name.endswith(f"seed{calibration_seed}"))
-                           for r in train])
+    is_cal = [r.name.endswith(f"seed{calibration_seed}") for r in train]
+    held = np.concatenate([np.full(int(r.valid.sum()), c) for r, c in zip(train, is_cal,
+                                                                         strict=True)])
     params = fit_params(x, y, FEATURE_NAMES, np.random.default_rng(0), calibration=held,
                         source=source)
+    params, search = fit_sequence_calibration(
+        [r for r, c in zip(train, is_cal, strict=True) if c], params, cfg)
     preds = [predictions(r, params, cfg, seed=k) for k, r in enumerate(test)]
     labels = np.concatenate([r.labels[r.valid] for r in test])
     metrics: dict[str, Any] = {
@@ -89,6 +114,7 @@ def evaluate(train: Sequence[Rollout], calibration_seed: int, test: Sequence[Rol
                        "test_samples": int(labels.size),
                        "test_positive_rate": float(labels.mean()),
                        "test_rollouts": [r.name for r in test]}
+    metrics["calibration"] = search
     return params, metrics
 
 
@@ -121,30 +147,53 @@ def write_json(data: dict[str, Any], path: Path) -> None:
     os.replace(fh.name, path)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="risk-eval", description=__doc__.splitlines()[0])
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``rarl-safe risk-eval`` (shared by the CLI and :func:`main`)."""
     parser.add_argument("--out", type=Path, default=Path("risk_eval"))
     parser.add_argument("--duration-s", type=float, default=180.0)
     parser.add_argument("--train-seeds", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--test-seeds", type=int, nargs="+", default=[3])
     parser.add_argument("--refit", action="store_true",
                         help="replace the shipped parameters with the ones fitted here")
-    args = parser.parse_args(argv)
+    parser.add_argument("--cache", type=Path, default=None,
+                        help="folder to keep the SUMO rollouts in (.npz) and reuse them from")
+    parser.add_argument("--replay-data", type=Path, default=None,
+                        help="folder with commonroad-ngsim/ (and ngsim-peachtree-sample/): "
+                             "also score the models on these recorded scenes")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m rarl_safe.risk.evaluate``: the same as ``rarl-safe risk-eval``."""
+    parser = argparse.ArgumentParser(prog="risk-eval", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Collect rollouts, fit, evaluate and write ``metrics.json`` (and plots) to ``args.out``."""
     cfg = RiskConfig()
-    train = rollouts(args.train_seeds, args.duration_s, cfg)
-    test = rollouts(args.test_seeds, args.duration_s, cfg)
+    train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache)
+    test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache)
     source = (f"SUMO {list(SCENARIOS)} x {list(DEMANDS)}, seeds {args.train_seeds} "
               f"(calibration seed {args.train_seeds[-1]}), {args.duration_s:.0f} s each, "
               f"reference IDM AVs, labels {cfg.labels}")
     params, metrics = evaluate(train, args.train_seeds[-1], test, cfg, source)
+    context_params, metrics["context"] = context_metrics(train, test, SCENARIOS, source)
+    if args.replay_data is not None:
+        from rarl_safe.risk.evaluate_replay import replay_metrics
+
+        metrics["replay"] = replay_metrics(args.replay_data, params, cfg, args.out)
     write_json(metrics, args.out / "metrics.json")
     plotted = plot(metrics, args.out / "reliability.png")
     if args.refit:
         params.save(SHIPPED)
+        context_params.save(CONTEXT_SHIPPED)
     for name in (*MODEL_NAMES, "ensemble", "ttc_baseline"):
         m = metrics[name]
         print(f"{name:13s} auroc {m['auroc']:.3f}  brier {m['brier']:.4f}  ece {m['ece']:.4f}")
     print(json.dumps(metrics["data"]))
+    print(f"context accuracy {metrics['context']['accuracy']:.3f} "
+          f"(per family {json.dumps(metrics['context']['accuracy_by_family'])})")
     print(f"wrote {args.out / 'metrics.json'}" + (" and reliability.png" if plotted else ""))
     return 0
 

@@ -109,6 +109,8 @@ def occluded_share(scene: CheckedScene, near: BoolArray, dist: FloatArray,
     """
     n = scene.n
     share = np.zeros(n)
+    if n <= DENSE_OCCLUSION_MAX:
+        return _occluded_share_dense(scene, near, dist, cfg)
     rows, cols = np.nonzero(near)
     if rows.size == 0:
         return share
@@ -132,6 +134,26 @@ def occluded_share(scene: CheckedScene, near: BoolArray, dist: FloatArray,
     has = count > 0
     share[has] = unobserved.sum(axis=1)[has] / count[has]
     return share
+
+
+DENSE_OCCLUSION_MAX = 48
+"""Up to this many vehicles, occlusion is computed on dense (N, N, N) arrays (fewer numpy calls
+than packing each vehicle's neighbours; the same result)."""
+
+
+def _occluded_share_dense(scene: CheckedScene, near: BoolArray, dist: FloatArray,
+                          cfg: FeatureConfig) -> FloatArray:
+    """Dense form of :func:`occluded_share`: k is hidden from i by a closer j when the angle
+    between the unit vectors i->k and i->j is below ``atan(w / d_ij)``, i.e. when their dot
+    product exceeds ``cos atan(w / d_ij) = d_ij / sqrt(d_ij^2 + w^2)``."""
+    delta = scene.xy_m[None, :, :] - scene.xy_m[:, None, :]  # [i, k]: from i to k
+    unit = delta / np.maximum(dist, 1e-9)[:, :, None]
+    cosine = unit @ unit.transpose(0, 2, 1)  # [i, k, j]
+    cos_half = dist / np.sqrt(dist * dist + cfg.vehicle_half_width_m**2)
+    hidden = (near[:, None, :] & (dist[:, None, :] < dist[:, :, None])
+              & (cosine > cos_half[:, None, :])).any(axis=2)
+    unobserved = near & (hidden | (dist > cfg.sensor_range_m))
+    return np.asarray(unobserved.sum(axis=1) / np.maximum(near.sum(axis=1), 1))
 
 
 def closest_vehicle_leader(scene: CheckedScene) -> tuple[FloatArray, FloatArray, BoolArray]:

@@ -1,11 +1,13 @@
 """Kalman-style linear update of each vehicle's risk (seed eq. 4), keyed by vehicle id.
 
-Measurement model on the standardised features: ``X_t = c + H r + v`` with ``v ~ N(0, R)``,
-where ``c`` and ``c + H`` are the class means of label 0 and label 1 and ``R`` is the pooled
-within-class covariance: under the mixture model of the particle filter ``E[X | r] = c + H r``
-exactly, so this is its linear-Gaussian approximation. With a scalar state the gain is
+Measurement model on the standardised features: ``X_t = c + H r + v``, ``v ~ N(0, R / alpha)``
+(``alpha``, the evidence weight, is fitted on whole sequences: consecutive steps are not
+independent measurements), where ``c`` and ``c + H`` are the class means of label 0 and
+label 1 and ``R`` is the pooled within-class covariance: under the mixture model of the
+particle filter ``E[X | r] = c + H r`` exactly, so this is its linear-Gaussian
+approximation. With a scalar state the gain is
 
-    P^- = P + Q,    P = 1 / (1 / P^- + H^T R^-1 H),    K_t = P R^-1 H (a row),
+    P^- = P + Q,   P = 1 / (1 / P^- + alpha H^T R^-1 H),   K_t = alpha P R^-1 H (a row),
     r_t = r^- + K_t (X_t - c - H r^-),    r^- = r_{t-1} + theta (base_rate - r_{t-1}).
 
 The estimate is clipped to [0, 1]; its upper quantile is the Gaussian one, clipped too.
@@ -29,12 +31,17 @@ FloatArray = NDArray[np.float64]
 class KalmanRisk:
     """Scalar Kalman filters of the risk, one per vehicle id."""
 
-    def __init__(self, cfg: KalmanConfig, params: RiskParams, quantile: float) -> None:
+    def __init__(self, cfg: KalmanConfig, params: RiskParams, quantile: float,
+                 evidence_weight: float | None = None) -> None:
         self.cfg = cfg
+        alpha = params.kalman_evidence_weight if evidence_weight is None else evidence_weight
+        if not (np.isfinite(alpha) and alpha >= 0.0):
+            raise ValueError(f"evidence_weight must be finite and >= 0, got {alpha}")
         self.base_rate = params.base_rate
         self.offset = params.class_means[0]
         self.slope = params.class_means[1] - params.class_means[0]
-        self.weighted_slope = np.linalg.solve(params.pooled_covariance, self.slope)
+        # R / alpha: one step's measurement is worth alpha independent ones
+        self.weighted_slope = alpha * np.linalg.solve(params.pooled_covariance, self.slope)
         self.information = float(self.slope @ self.weighted_slope)
         self.z_quantile = normal_quantile(quantile)
         self.ids: tuple[str, ...] = ()

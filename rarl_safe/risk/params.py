@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -54,6 +54,19 @@ class RiskParams:
     """Number of (vehicle, step) samples the parameters were fitted on."""
     source: str
     """Where the training data came from (scenarios, seeds, label definition)."""
+    particle_evidence_weight: float = 1.0
+    """Power ``alpha`` of the particle filter's per-step likelihood (``p(x | r)^alpha``):
+    consecutive 10 Hz features are strongly correlated, so one step is worth less than one
+    independent observation; fitted on whole validation sequences (docs/risk.md)."""
+    kalman_evidence_weight: float = 1.0
+    """The same for the Kalman update (its measurement covariance is ``R / alpha``)."""
+    member_calibration: FloatArray = field(
+        default_factory=lambda: np.tile([1.0, 0.0], (3, 1)))
+    """(3, 2) ``[a, b]`` per member (particle, Kalman, logistic): the calibration map
+    ``p -> sigmoid(a logit(p) + b)`` fitted on validation sequences."""
+    ensemble_weights: FloatArray = field(default_factory=lambda: np.full(3, 1.0 / 3.0))
+    """(3,) stacking weights of the calibrated members (non-negative, sum 1), fitted on
+    validation sequences by least Brier score."""
 
     @property
     def lda_direction(self) -> FloatArray:
@@ -82,11 +95,14 @@ class RiskParams:
     def from_json_dict(cls, data: dict[str, Any]) -> RiskParams:
         """Inverse of :meth:`to_json_dict`; unknown or missing keys raise ``ValueError``."""
         names = set(cls.__dataclass_fields__)
-        if set(data) != names:
+        optional = {"particle_evidence_weight", "kalman_evidence_weight", "member_calibration",
+                    "ensemble_weights"}  # absent from files written before they existed
+        if not set(data) <= names or not names - optional <= set(data):
             raise ValueError(f"RiskParams: unknown keys {sorted(set(data) - names)}, "
-                             f"missing keys {sorted(names - set(data))}")
+                             f"missing keys {sorted(names - optional - set(data))}")
         arrays = {"feature_mean", "feature_std", "class_means", "pooled_covariance",
-                  "logistic_coef", "logistic_covariance"}
+                  "logistic_coef", "logistic_covariance", "member_calibration",
+                  "ensemble_weights"}
         values: dict[str, Any] = {k: np.asarray(v, dtype=float) if k in arrays else v
                                   for k, v in data.items()}
         values["feature_names"] = tuple(data["feature_names"])
@@ -94,11 +110,19 @@ class RiskParams:
         f = len(params.feature_names)
         for name, shape in (("feature_mean", (f,)), ("feature_std", (f,)),
                             ("class_means", (2, f)), ("pooled_covariance", (f, f)),
-                            ("logistic_coef", (f + 1,)), ("logistic_covariance", (f + 1, f + 1))):
-            arr = values[name]
+                            ("logistic_coef", (f + 1,)), ("logistic_covariance", (f + 1, f + 1)),
+                            ("member_calibration", (3, 2)), ("ensemble_weights", (3,))):
+            arr = np.asarray(getattr(params, name))
             if arr.shape != shape or not np.all(np.isfinite(arr)):
                 raise ValueError(f"RiskParams.{name} must be finite with shape {shape}, "
                                  f"got {arr.shape}")
+        weights = params.ensemble_weights
+        if (weights < 0.0).any() or weights.sum() <= 0.0:
+            raise ValueError(f"RiskParams.ensemble_weights must be non-negative with a positive "
+                             f"sum, got {weights.tolist()}")
+        if (params.member_calibration[:, 0] <= 0.0).any():
+            raise ValueError("RiskParams.member_calibration scales must be positive (the map "
+                             "must be increasing)")
         return params
 
     def save(self, path: Path) -> None:

@@ -42,12 +42,10 @@ def sigmoid(z: FloatArray) -> FloatArray:
 
 
 def mixture_log_likelihood(risk: FloatArray, log_lr: FloatArray) -> FloatArray:
-    """``log(1 + r (exp(log_lr) - 1))``, broadcast; finite for r in (0, 1) and finite log_lr."""
-    positive = log_lr >= 0.0
-    # For log_lr >= 0 factor out lambda: log_lr + log(r + (1 - r) / lambda); else log1p form.
-    big = log_lr + np.log(risk + (1.0 - risk) * np.exp(-np.abs(log_lr)))
-    small = np.log1p(risk * np.expm1(-np.abs(log_lr)))
-    return np.asarray(np.where(positive, big, small))
+    """``log(1 + r (exp(log_lr) - 1))``, broadcast. As ``log1p(r expm1(log_lr))`` it is accurate
+    for either sign of ``log_lr`` while ``1 + r expm1(log_lr) > 0``, i.e. for r in (0, 1)
+    and the clipped ``|log_lr| <= 30``."""
+    return np.asarray(np.log1p(risk * np.expm1(log_lr)))
 
 
 def systematic_resample(weight: FloatArray, rng: np.random.Generator) -> NDArray[np.int64]:
@@ -67,10 +65,14 @@ class ParticleFilter:
     """Per-vehicle particle filters keyed by vehicle id."""
 
     def __init__(self, cfg: ParticleFilterConfig, prior_mean: float, quantile: float,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, evidence_weight: float = 1.0) -> None:
         if not 0.0 < prior_mean < 1.0:
             raise ValueError(f"prior_mean must lie in (0, 1), got {prior_mean}")
+        if not (math.isfinite(evidence_weight) and evidence_weight >= 0.0):
+            raise ValueError(f"evidence_weight must be finite and >= 0, got {evidence_weight}")
         self.cfg = cfg
+        self.evidence_weight = evidence_weight
+        """alpha: the per-step likelihood enters the weights as ``p(x | r)^alpha``."""
         self.rng = rng
         self.quantile = quantile
         theta = cfg.mean_reversion
@@ -106,28 +108,32 @@ class ParticleFilter:
     def update(self, ids: Sequence[str], log_lr: FloatArray) -> ModelEstimate:
         """One step: realign to ``ids``, predict, weight by ``log_lr`` (N,), estimate, resample."""
         cfg = self.cfg
-        self._realign(ids)
+        if tuple(ids) != self.ids:
+            self._realign(ids)
         n, k = self.logit.shape
         noise = self.rng.standard_normal((n, k))
-        z = self.logit + cfg.mean_reversion * (self.prior_logit - self.logit) + cfg.walk_std * noise
-        z = np.clip(z, -cfg.logit_bound, cfg.logit_bound)
+        theta = cfg.mean_reversion
+        z = (1.0 - theta) * self.logit + (theta * self.prior_logit) + cfg.walk_std * noise
+        np.clip(z, -cfg.logit_bound, cfg.logit_bound, out=z)
         bound = cfg.log_likelihood_ratio_bound
-        lr = np.clip(np.asarray(log_lr, dtype=float), -bound, bound)
-        risk = sigmoid(z)
-        # A weight that underflowed to 0 stays 0; a row with no finite weight is caught below.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            log_w = np.log(self.weight) + mixture_log_likelihood(risk, lr[:, None])
-            log_w -= log_w.max(axis=1, keepdims=True, initial=-np.inf)
-            w = np.exp(log_w)
-        total = w.sum(axis=1, keepdims=True)
-        degenerate = ~(np.isfinite(total[:, 0]) & (total[:, 0] > 0.0))
-        w = np.where(degenerate[:, None], 1.0 / k, w / np.where(degenerate[:, None], 1.0, total))
+        lr = np.clip(np.asarray(log_lr, dtype=float), -bound, bound)[:, None]
+        # Tempered weights; log-weights are renormalised by their row maximum, so the best
+        # particle has weight 1 before normalisation and a row can never lose all its mass.
+        lost = ~(self.weight > 0.0).any(axis=1)
+        if lost.any():  # a row whose weights were all lost restarts from uniform weights
+            self.weight[lost] = 1.0 / k
+        with np.errstate(divide="ignore"):  # an underflowed weight stays 0
+            log_w = np.log(self.weight) + self.evidence_weight * mixture_log_likelihood(
+                sigmoid(z), lr)
+        log_w -= log_w.max(axis=1, keepdims=True)
+        w = np.exp(log_w)
+        w /= w.sum(axis=1, keepdims=True)
         self.logit, self.weight = z, w
-        estimate = weighted_summary(z + lr[:, None], w, self.quantile)
-        self.ess = 1.0 / (w**2).sum(axis=1)
+        estimate = weighted_summary(z + lr, w, self.quantile)
+        self.ess = 1.0 / (w * w).sum(axis=1)
         self.resampled = self.ess < cfg.ess_fraction * k
-        rows = np.flatnonzero(self.resampled)
-        if rows.size:
+        if self.resampled.any():
+            rows = np.flatnonzero(self.resampled)
             keep = systematic_resample(w[rows], self.rng)
             self.logit[rows] = np.take_along_axis(z[rows], keep, axis=1)
             self.weight[rows] = 1.0 / k
@@ -141,13 +147,15 @@ class ParticleFilter:
 def weighted_summary(logit: FloatArray, weight: FloatArray, quantile: float) -> ModelEstimate:
     """Mean, variance and upper quantile of ``sigmoid(logit)`` under per-row weights."""
     risk = sigmoid(logit)
-    mean = (weight * risk).sum(axis=1)
-    var = np.maximum((weight * (risk - mean[:, None]) ** 2).sum(axis=1), 0.0)
+    weighted = weight * risk
+    mean = weighted.sum(axis=1)
+    var = np.maximum((weighted * risk).sum(axis=1) - mean * mean, 0.0)
+    n, k = logit.shape
     order = np.argsort(logit, axis=1)  # sigmoid is monotone: sort the logits
-    cumulative = np.cumsum(np.take_along_axis(weight, order, axis=1), axis=1)
-    slot = np.minimum((cumulative < quantile).sum(axis=1), logit.shape[1] - 1)
-    upper = np.take_along_axis(np.take_along_axis(risk, order, axis=1), slot[:, None],
-                               axis=1)[:, 0]
+    rows = np.arange(n)
+    cumulative = np.cumsum(weight[rows[:, None], order], axis=1)
+    slot = np.minimum((cumulative < quantile).sum(axis=1), k - 1)
+    upper = risk[rows, order[rows, slot]]
     return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
 
 

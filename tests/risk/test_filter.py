@@ -54,16 +54,17 @@ def test_systematic_resampling() -> None:
 
 def test_resampling_is_triggered_by_ess() -> None:
     pf = make_filter()
+    k = pf.cfg.n_particles
     pf.update(["a", "b"], np.array([0.0, 0.0]))
     assert not pf.resampled.any()
-    assert pf.ess == pytest.approx(np.full(2, 256.0))
+    assert pf.ess == pytest.approx(np.full(2, float(k)))
     for _ in range(10):  # strong evidence for b: its weights concentrate until it resamples
         pf.update(["a", "b"], np.array([0.0, 25.0]))
         if pf.resampled[1]:
             break
     assert list(pf.resampled) == [False, True]
-    assert pf.ess[1] < 128.0 and pf.ess[0] > 255.0
-    np.testing.assert_allclose(pf.weight[1], 1.0 / 256.0)
+    assert pf.ess[1] < k / 2 and pf.ess[0] > k - 1
+    np.testing.assert_allclose(pf.weight[1], 1.0 / k)
 
 
 def test_degenerate_and_extreme_input_gives_no_nan() -> None:
