@@ -1,8 +1,20 @@
 """Risk-adaptive CBF-QP safety shield (see docs/shield.md)."""
 
 from rarl_safe.shield.config import RiskSchedule, ShieldConfig
+from rarl_safe.shield.lane_change import LaneChangeReason
+from rarl_safe.shield.lateral import LateralRelations
 from rarl_safe.shield.result import Reason, ShieldResult
 from rarl_safe.shield.scene import OBSTACLE, Scene
 from rarl_safe.shield.shield import Shield
 
-__all__ = ["OBSTACLE", "Reason", "RiskSchedule", "Scene", "Shield", "ShieldConfig", "ShieldResult"]
+__all__ = [
+    "OBSTACLE",
+    "LaneChangeReason",
+    "LateralRelations",
+    "Reason",
+    "RiskSchedule",
+    "Scene",
+    "Shield",
+    "ShieldConfig",
+    "ShieldResult",
+]

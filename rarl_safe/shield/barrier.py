@@ -28,13 +28,24 @@ IntArray = NDArray[np.int64]
 
 
 def required_gap_m(
-    follower_speed_mps: ArrayLike, leader_speed_mps: ArrayLike, risk: ArrayLike, cfg: ShieldConfig
+    follower_speed_mps: ArrayLike,
+    leader_speed_mps: ArrayLike,
+    risk: ArrayLike,
+    cfg: ShieldConfig,
+    follower_brake_mps2: ArrayLike | None = None,
+    leader_brake_mps2: ArrayLike | None = None,
 ) -> FloatArray:
-    """d_safe(v, u; r) [m], vectorised with numpy broadcasting."""
+    """d_safe(v, u; r) [m], vectorised with numpy broadcasting.
+
+    The braking of follower and leader default to ``B_F`` and ``B_L``; the lane-change check
+    passes a human follower's comfortable braking and the controlled ego's own ``B_F``.
+    """
     v = np.asarray(follower_speed_mps, dtype=float)
     u = np.asarray(leader_speed_mps, dtype=float)
     r = np.asarray(risk, dtype=float)
-    braking = v * v / (2.0 * cfg.brake_mps2) - u * u / (2.0 * cfg.leader_brake)
+    b_f = cfg.brake_mps2 if follower_brake_mps2 is None else np.asarray(follower_brake_mps2)
+    b_l = cfg.leader_brake if leader_brake_mps2 is None else np.asarray(leader_brake_mps2)
+    braking = v * v / (2.0 * b_f) - u * u / (2.0 * b_l)
     return cfg.risk.standstill_gap(r) + cfg.risk.response_time(r) * v + np.maximum(braking, 0.0)
 
 

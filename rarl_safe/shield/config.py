@@ -35,11 +35,14 @@ class RiskSchedule:
     """Response time before braking [s], at risk 0 and 1; must be >= dt_s / 2 (see docs)."""
     decay_rate: tuple[float, float] = (0.25, 0.05)
     """Discrete barrier decay rate gamma per step in (0, 1], at risk 0 and 1 (smaller is safer)."""
+    comfort_brake_mps2: tuple[float, float] = (3.5, 2.0)
+    """Hardest braking a lane change may impose on a target-lane follower [m/s^2], positive,
+    at risk 0 and 1 (non-increasing: a riskier ego leaves the follower more room)."""
     shape: float = 1.0
     """Exponent p of the interpolation ``r**p`` (1 = linear, > 1 = margins rise late)."""
 
     def __post_init__(self) -> None:
-        for name in ("standstill_gap_m", "response_time_s", "decay_rate"):
+        for name in ("standstill_gap_m", "response_time_s", "decay_rate", "comfort_brake_mps2"):
             pair = getattr(self, name)
             if len(pair) != 2 or not all(math.isfinite(float(x)) for x in pair):
                 raise ValueError(f"RiskSchedule.{name} must be two finite numbers, got {pair!r}")
@@ -59,6 +62,12 @@ class RiskSchedule:
                 "RiskSchedule.decay_rate must satisfy 0 < high-risk value <= low-risk value <= 1, "
                 f"got {(g0, g1)}"
             )
+        c0, c1 = self.comfort_brake_mps2
+        if not (0.0 < c1 <= c0):
+            raise ValueError(
+                "RiskSchedule.comfort_brake_mps2 must satisfy 0 < high-risk value <= low-risk "
+                f"value, got {(c0, c1)}"
+            )
         if not (math.isfinite(self.shape) and self.shape > 0.0):
             raise ValueError(f"RiskSchedule.shape must be a positive number, got {self.shape!r}")
 
@@ -73,6 +82,10 @@ class RiskSchedule:
     def response_time(self, risk: ArrayLike) -> FloatArray:
         """Response time tau(r) [s]."""
         return self._interp(self.response_time_s, np.asarray(risk, dtype=float))
+
+    def comfort_brake(self, risk: ArrayLike) -> FloatArray:
+        """Braking a lane change may impose on a target-lane follower [m/s^2]."""
+        return self._interp(self.comfort_brake_mps2, np.asarray(risk, dtype=float))
 
     def decay(self, risk: ArrayLike) -> FloatArray:
         """Barrier decay rate gamma(r) per step."""
@@ -113,11 +126,19 @@ class ShieldConfig:
     repair_tol_mps2: float = 1e-4
     """A solver answer that misses rows by at most this [m/s^2] is repaired by lowering the
     followers concerned (then checked again); a larger miss means fallback."""
+    lane_change_duration_s: float = 3.0
+    """Duration of a lane change [s]: an admitted change must keep its barriers over it."""
     risk: RiskSchedule = field(default_factory=RiskSchedule)
     """The risk schedule of the margins."""
 
     def __post_init__(self) -> None:
-        for name in ("dt_s", "accel_min_mps2", "accel_max_mps2", "speed_max_mps"):
+        for name in (
+            "dt_s",
+            "accel_min_mps2",
+            "accel_max_mps2",
+            "speed_max_mps",
+            "lane_change_duration_s",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(f"ShieldConfig.{name} must be a finite number, got {value!r}")

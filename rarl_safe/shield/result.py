@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rarl_safe.shield.barrier import Rows, RowSet
+from rarl_safe.shield.lane_change import LaneChangeDecision, LaneChangeReason
 from rarl_safe.shield.scene import Scene
 from solvers import Solution
 
@@ -64,6 +65,22 @@ class ShieldResult:
     """The solver's answer when a QP was solved."""
     rowset: RowSet | None = field(default=None, repr=False)
     """The linear rows the answer satisfies (for inspection and tests)."""
+    lanes: LaneChangeDecision | None = field(default=None, repr=False)
+    """The lane-change decision, when lane changes were proposed."""
+
+    @property
+    def lane_change(self) -> NDArray[np.int64]:
+        """(N,) admitted lane change: -1 right, 0 keep, +1 left."""
+        if self.lanes is None:
+            return np.zeros(self.scene.n_vehicles, dtype=np.int64)
+        return self.lanes.admitted
+
+    @property
+    def lane_change_reason(self) -> NDArray[np.int8]:
+        """(N,) a :class:`LaneChangeReason` code per vehicle."""
+        if self.lanes is None:
+            return np.zeros(self.scene.n_vehicles, dtype=np.int8)
+        return self.lanes.reason
 
     @property
     def rows(self) -> Rows | None:
@@ -152,5 +169,21 @@ class ShieldResult:
                     f" vs {other}: gap {scene.gap_m[k]:.2f} m, required "
                     f"{self.required_gap_m[k]:.2f} m, barrier {self.barrier_m[k]:+.2f} m"
                 )
+            lines.append(line)
+        if self.lanes is not None:
+            lines.extend(self._explain_lanes())
+        return lines
+
+    def _explain_lanes(self) -> list[str]:
+        assert self.lanes is not None
+        lines = []
+        for i in np.flatnonzero(self.lanes.reason >= LaneChangeReason.ROAD):
+            code = LaneChangeReason(int(self.lanes.reason[i]))
+            line = f"vehicle {self.scene.name(int(i))}: lane change refused [{code.name.lower()}]"
+            who = int(self.lanes.neighbour[i])
+            if who >= 0:
+                line += f" by {self.scene.name(who)}"
+            if np.isfinite(self.lanes.barrier_m[i]):
+                line += f", margin {self.lanes.barrier_m[i]:+.2f} m"
             lines.append(line)
         return lines

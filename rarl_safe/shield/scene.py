@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rarl_safe.shield.lateral import LateralRelations
+
 #: Leader index of a stationary virtual obstacle (stop line, red light, conflict point,
 #: pedestrian): a leader that stands still and never moves towards the follower.
 OBSTACLE = -1
@@ -37,6 +39,8 @@ class Scene:
     """(M,) bumper-to-bumper gap of each relation [m], >= 0."""
     vehicle_ids: tuple[str, ...] | None
     """Optional names of the vehicles, used in messages and explanations."""
+    lateral: LateralRelations
+    """Target-lane leaders and followers, and which lane changes the road allows."""
 
     def __init__(
         self,
@@ -45,6 +49,7 @@ class Scene:
         pairs: ArrayLike,
         gap_m: ArrayLike,
         vehicle_ids: Sequence[str] | None = None,
+        lateral: LateralRelations | None = None,
     ) -> None:
         speed = np.array(speed_mps, dtype=float)
         if speed.ndim != 1:
@@ -119,6 +124,13 @@ class Scene:
         object.__setattr__(self, "pairs", pair_idx)
         object.__setattr__(self, "gap_m", gap)
         object.__setattr__(self, "vehicle_ids", ids)
+        if lateral is None:
+            lateral = LateralRelations.none(n)
+        elif lateral.allowed.shape[0] != n:
+            raise ValueError(
+                f"Scene.lateral describes {lateral.allowed.shape[0]} vehicles, the scene has {n}"
+            )
+        object.__setattr__(self, "lateral", lateral)
 
     @property
     def n_vehicles(self) -> int:
@@ -134,6 +146,18 @@ class Scene:
         """(M,) speed of each relation's leader [m/s] (0 for a stationary obstacle)."""
         leader = self.pairs[:, 1]
         return np.where(leader >= 0, self.speed_mps[np.maximum(leader, 0)], 0.0)
+
+    def with_relations(self, pairs: ArrayLike, gap_m: ArrayLike) -> Scene:
+        """This scene with more follower/leader relations appended (validated)."""
+        extra = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        return Scene(
+            self.speed_mps,
+            self.controlled,
+            np.concatenate([self.pairs, extra]),
+            np.concatenate([self.gap_m, np.asarray(gap_m, dtype=float).reshape(-1)]),
+            self.vehicle_ids,
+            self.lateral,
+        )
 
     def name(self, index: int) -> str:
         """Human-readable name of vehicle ``index`` ("3" or "3 ('av_3')")."""

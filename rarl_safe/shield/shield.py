@@ -12,6 +12,7 @@ from rarl_safe.shield import barrier
 from rarl_safe.shield._fast import any_true, clip, indices, with_false, with_zero
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.joint_qp import JointQP
+from rarl_safe.shield.lane_change import admit_lane_changes
 from rarl_safe.shield.result import ShieldResult
 from rarl_safe.shield.scene import Scene
 from solvers import QPSolver, Solution
@@ -68,12 +69,16 @@ class Shield:
         accel_mps2: ArrayLike,
         risk: ArrayLike,
         weight: ArrayLike | None = None,
+        lane_change: ArrayLike | None = None,
     ) -> ShieldResult:
         """Return the safe accelerations closest (weighted) to the proposal.
 
         ``accel_mps2`` and ``risk`` are (N,); entries of uncontrolled vehicles are
         ignored. ``weight`` (N,) > 0 weighs each vehicle's squared change (default 1);
         it matters only when the QP may speed vehicles up (``allow_speedup``).
+        ``lane_change`` (N,) int in {-1 right, 0 keep, +1 left}: proposed lane changes,
+        admitted against ``scene.lateral`` (docs/shield.md); the relations an admitted
+        change creates are appended to the scene before the accelerations are solved.
         """
         start = time.perf_counter()
         cfg = self.config
@@ -97,6 +102,13 @@ class Shield:
         proposal = np.where(ctrl, proposal, 0.0)
         clipped = clip(proposal, a_lo, a_hi)
         clipped[~ctrl] = 0.0
+        lanes = None
+        if lane_change is not None:
+            lanes = admit_lane_changes(
+                scene, _lane_vector(lane_change, n, ctrl, scene), clipped, risk_v, cfg
+            )
+            if lanes.extra_pairs.size:
+                scene = scene.with_relations(lanes.extra_pairs, lanes.extra_gaps_m)
         joint = ctrl[scene.pairs[:, 0]] & with_false(ctrl)[scene.pairs[:, 1]]
         rowset = barrier.build_rows(scene, risk_v, a_lo, a_hi, joint, cfg)
         rows = rowset.rows
@@ -135,6 +147,7 @@ class Shield:
             solve_time_s=time.perf_counter() - start,
             qp_solution=solution,
             rowset=rowset,
+            lanes=lanes,
         )
 
     def _solve(
@@ -264,6 +277,19 @@ def _component(broken: BoolArray, rows: barrier.Rows, n: int) -> BoolArray:
     )
     _, labels = connected_components(graph, directed=False)
     return np.isin(labels, np.unique(labels[rows.follower[broken]]))
+
+
+def _lane_vector(values: ArrayLike, n: int, ctrl: BoolArray, scene: Scene) -> NDArray[np.int64]:
+    arr = np.asarray(values)
+    if arr.shape != (n,):
+        raise ValueError(f"lane_change must have shape ({n},) like the scene, got {arr.shape}")
+    bad = ctrl & ~np.isin(arr, (-1, 0, 1))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"lane_change[{i}] = {arr[i]!r} (vehicle {scene.name(i)}) must be -1, 0 or +1"
+        )
+    return np.where(ctrl, arr, 0).astype(np.int64)
 
 
 def _vector(values: ArrayLike, n: int, name: str, check: BoolArray, scene: Scene) -> FloatArray:

@@ -31,8 +31,10 @@ def _failing(status: SolveStatus, x: np.ndarray | None = None):  # type: ignore[
     return solve
 
 
-@pytest.mark.parametrize("status", [SolveStatus.INFEASIBLE, SolveStatus.FAILED,
-                                    SolveStatus.MAX_ITER, SolveStatus.INACCURATE])
+@pytest.mark.parametrize(
+    "status",
+    [SolveStatus.INFEASIBLE, SolveStatus.FAILED, SolveStatus.MAX_ITER, SolveStatus.INACCURATE],
+)
 def test_solver_failure_means_max_braking_for_the_qp_vehicles(
     status: SolveStatus, monkeypatch: pytest.MonkeyPatch
 ) -> None:
