@@ -38,11 +38,20 @@ class RiskSchedule:
     comfort_brake_mps2: tuple[float, float] = (3.5, 2.0)
     """Hardest braking a lane change may impose on a target-lane follower [m/s^2], positive,
     at risk 0 and 1 (non-increasing: a riskier ego leaves the follower more room)."""
+    conflict_margin_s: tuple[float, float] = (1.0, 3.0)
+    """Time a vehicle must clear a conflict zone ahead of the other's earliest arrival [s],
+    at risk 0 and 1 (non-decreasing)."""
     shape: float = 1.0
     """Exponent p of the interpolation ``r**p`` (1 = linear, > 1 = margins rise late)."""
 
     def __post_init__(self) -> None:
-        for name in ("standstill_gap_m", "response_time_s", "decay_rate", "comfort_brake_mps2"):
+        for name in (
+            "standstill_gap_m",
+            "response_time_s",
+            "decay_rate",
+            "comfort_brake_mps2",
+            "conflict_margin_s",
+        ):
             pair = getattr(self, name)
             if len(pair) != 2 or not all(math.isfinite(float(x)) for x in pair):
                 raise ValueError(f"RiskSchedule.{name} must be two finite numbers, got {pair!r}")
@@ -61,6 +70,11 @@ class RiskSchedule:
             raise ValueError(
                 "RiskSchedule.decay_rate must satisfy 0 < high-risk value <= low-risk value <= 1, "
                 f"got {(g0, g1)}"
+            )
+        m0, m1 = self.conflict_margin_s
+        if not (0.0 <= m0 <= m1):
+            raise ValueError(
+                f"RiskSchedule.conflict_margin_s must satisfy 0 <= low <= high, got {(m0, m1)}"
             )
         c0, c1 = self.comfort_brake_mps2
         if not (0.0 < c1 <= c0):
@@ -82,6 +96,10 @@ class RiskSchedule:
     def response_time(self, risk: ArrayLike) -> FloatArray:
         """Response time tau(r) [s]."""
         return self._interp(self.response_time_s, np.asarray(risk, dtype=float))
+
+    def conflict_margin(self, risk: ArrayLike) -> FloatArray:
+        """Time margin of a conflict zone [s]."""
+        return self._interp(self.conflict_margin_s, np.asarray(risk, dtype=float))
 
     def comfort_brake(self, risk: ArrayLike) -> FloatArray:
         """Braking a lane change may impose on a target-lane follower [m/s^2]."""
@@ -126,6 +144,9 @@ class ShieldConfig:
     repair_tol_mps2: float = 1e-4
     """A solver answer that misses rows by at most this [m/s^2] is repaired by lowering the
     followers concerned (then checked again); a larger miss means fallback."""
+    conflict_other_accel_mps2: float = 3.0
+    """Acceleration assumed for the other vehicle of a conflict when computing its earliest
+    arrival at the zone [m/s^2] (a human speeding up towards the zone)."""
     lane_change_duration_s: float = 3.0
     """Duration of a lane change [s]: an admitted change must keep its barriers over it."""
     risk: RiskSchedule = field(default_factory=RiskSchedule)

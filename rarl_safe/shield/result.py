@@ -67,6 +67,8 @@ class ShieldResult:
     """The linear rows the answer satisfies (for inspection and tests)."""
     lanes: LaneChangeDecision | None = field(default=None, repr=False)
     """The lane-change decision, when lane changes were proposed."""
+    conflict_stop: NDArray[np.bool_] | None = field(default=None, repr=False)
+    """(C, 2) which vehicle of each conflict relation got a stop obstacle at its entry."""
 
     @property
     def lane_change(self) -> NDArray[np.int64]:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rarl_safe.shield.conflict import ConflictRelations
 from rarl_safe.shield.lateral import LateralRelations
 
 #: Leader index of a stationary virtual obstacle (stop line, red light, conflict point,
@@ -41,6 +42,8 @@ class Scene:
     """Optional names of the vehicles, used in messages and explanations."""
     lateral: LateralRelations
     """Target-lane leaders and followers, and which lane changes the road allows."""
+    conflicts: ConflictRelations
+    """Pairs of vehicles whose paths cross or merge in a conflict zone."""
 
     def __init__(
         self,
@@ -50,6 +53,7 @@ class Scene:
         gap_m: ArrayLike,
         vehicle_ids: Sequence[str] | None = None,
         lateral: LateralRelations | None = None,
+        conflicts: ConflictRelations | None = None,
     ) -> None:
         speed = np.array(speed_mps, dtype=float)
         if speed.ndim != 1:
@@ -131,6 +135,11 @@ class Scene:
                 f"Scene.lateral describes {lateral.allowed.shape[0]} vehicles, the scene has {n}"
             )
         object.__setattr__(self, "lateral", lateral)
+        if conflicts is None:
+            conflicts = ConflictRelations(np.zeros((0, 2), np.int64), [], [], [])
+        elif conflicts.size and conflicts.pairs.max() >= n:
+            raise ValueError(f"Scene.conflicts names vehicle {conflicts.pairs.max()} of {n}")
+        object.__setattr__(self, "conflicts", conflicts)
 
     @property
     def n_vehicles(self) -> int:
@@ -157,6 +166,7 @@ class Scene:
             np.concatenate([self.gap_m, np.asarray(gap_m, dtype=float).reshape(-1)]),
             self.vehicle_ids,
             self.lateral,
+            self.conflicts,
         )
 
     def name(self, index: int) -> str:

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from rarl_safe.shield import barrier
 from rarl_safe.shield._fast import any_true, clip, indices, with_false, with_zero
 from rarl_safe.shield.config import ShieldConfig
+from rarl_safe.shield.conflict import yield_obstacles
 from rarl_safe.shield.joint_qp import JointQP
 from rarl_safe.shield.lane_change import admit_lane_changes
 from rarl_safe.shield.result import ShieldResult
@@ -109,6 +110,13 @@ class Shield:
             )
             if lanes.extra_pairs.size:
                 scene = scene.with_relations(lanes.extra_pairs, lanes.extra_gaps_m)
+        conflict_stop = None
+        if scene.conflicts.size:
+            conflict_stop, stop_rows, stop_gaps = yield_obstacles(
+                scene.conflicts, scene.speed_mps, ctrl, risk_v, cfg
+            )
+            if stop_rows.size:
+                scene = scene.with_relations(stop_rows, stop_gaps)
         joint = ctrl[scene.pairs[:, 0]] & with_false(ctrl)[scene.pairs[:, 1]]
         rowset = barrier.build_rows(scene, risk_v, a_lo, a_hi, joint, cfg)
         rows = rowset.rows
@@ -148,6 +156,7 @@ class Shield:
             qp_solution=solution,
             rowset=rowset,
             lanes=lanes,
+            conflict_stop=conflict_stop,
         )
 
     def _solve(

@@ -1,0 +1,138 @@
+"""Conflict zones (intersections, roundabouts, merges) as stationary virtual obstacles.
+
+A conflict relation says that two vehicles' paths cross or merge in a zone, how far
+each one's front is from the zone's entry and from the point where its rear has left
+it, and who has priority (signal phase, right of way, yield rule) or that the shield
+may assign a first-come-first-served order between two controlled vehicles.
+
+Every controlled vehicle of a relation gets a stationary obstacle at its entry (a row
+``(vehicle, -1)`` with the entry distance as gap, kept by the same braking-aware barrier
+as every other relation) unless it may go:
+
+- it is *committed*: it can no longer stop before the entry (``entry < v²/(2 B_F)``),
+  or is already inside;
+- or it has priority and the other vehicle is not committed inside the zone;
+- or it can clear the zone (at its current speed) before the other can reach the entry
+  (accelerating at ``other_accel_mps2`` from its current speed), with the risk-scheduled
+  time margin ``conflict_margin_s(r)`` to spare.
+
+Two vehicles are never both allowed to go within the margin: a vehicle with priority
+yields to a committed one that will not clear in time, and between two controlled
+vehicles without an assigned priority the one that reaches the entry first goes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rarl_safe.shield.config import ShieldConfig
+
+FloatArray = NDArray[np.float64]
+FIRST_COME = -1  # priority to be assigned by the shield (both vehicles controlled)
+
+
+@dataclass(frozen=True, init=False)
+class ConflictRelations:
+    """C conflict relations between pairs of vehicles."""
+
+    pairs: NDArray[np.int64]
+    """(C, 2) the two vehicles [a, b] whose paths cross or merge."""
+    entry_m: FloatArray
+    """(C, 2) distance of each front bumper to the zone entry [m] (<= 0: inside)."""
+    exit_m: FloatArray
+    """(C, 2) distance each front must travel until its rear has left the zone [m]."""
+    priority: NDArray[np.int64]
+    """(C,) 0: a has priority, 1: b has priority, -1: first come, first served."""
+
+    def __init__(
+        self, pairs: ArrayLike, entry_m: ArrayLike, exit_m: ArrayLike, priority: ArrayLike
+    ) -> None:
+        pair_arr = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        c = pair_arr.shape[0]
+        entry = np.asarray(entry_m, dtype=float).reshape(-1, 2)
+        exit_ = np.asarray(exit_m, dtype=float).reshape(-1, 2)
+        prio = np.asarray(priority, dtype=np.int64).reshape(-1)
+        for name, arr in (("entry_m", entry), ("exit_m", exit_)):
+            if arr.shape != (c, 2):
+                raise ValueError(f"ConflictRelations.{name} must have shape ({c}, 2)")
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                k = int(np.flatnonzero(bad.any(axis=1))[0])
+                raise ValueError(
+                    f"ConflictRelations.{name}[{k}] = {arr[k].tolist()} must be finite"
+                )
+        if prio.shape != (c,) or not np.isin(prio, (-1, 0, 1)).all():
+            raise ValueError("ConflictRelations.priority must be (C,) values in {-1, 0, 1}")
+        bad = exit_ < entry
+        if bad.any():
+            k = int(np.flatnonzero(bad.any(axis=1))[0])
+            raise ValueError(f"ConflictRelations.exit_m[{k}] lies before entry_m[{k}]")
+        object.__setattr__(self, "pairs", pair_arr)
+        object.__setattr__(self, "entry_m", entry)
+        object.__setattr__(self, "exit_m", exit_)
+        object.__setattr__(self, "priority", prio)
+
+    @property
+    def size(self) -> int:
+        """C."""
+        return int(self.pairs.shape[0])
+
+
+def _time_to_cover(dist_m: FloatArray, speed_mps: FloatArray, accel_mps2: float) -> FloatArray:
+    """Time to cover ``dist`` from ``speed`` accelerating at ``accel`` (0: constant speed)."""
+    dist = np.maximum(dist_m, 0.0)
+    if accel_mps2 <= 0.0:
+        with np.errstate(divide="ignore"):
+            return np.where(dist == 0.0, 0.0, dist / np.maximum(speed_mps, 1e-9))
+    return (np.sqrt(speed_mps**2 + 2.0 * accel_mps2 * dist) - speed_mps) / accel_mps2
+
+
+def yield_obstacles(
+    conflicts: ConflictRelations,
+    speed_mps: FloatArray,
+    controlled: NDArray[np.bool_],
+    risk: FloatArray,
+    cfg: ShieldConfig,
+) -> tuple[NDArray[np.bool_], NDArray[np.int64], FloatArray]:
+    """(C, 2) which controlled vehicle of each relation must stop before the zone, and the
+    obstacle rows ``(vehicle, -1)`` with their gaps to append to the scene."""
+    if conflicts.size == 0:
+        return np.zeros((0, 2), bool), np.zeros((0, 2), np.int64), np.zeros(0)
+    v = speed_mps[conflicts.pairs]  # (C, 2)
+    entry, exit_ = conflicts.entry_m, conflicts.exit_m
+    committed = (entry <= 0.0) | (entry < v * v / (2.0 * cfg.brake_mps2))
+    reach = _time_to_cover(entry, v, cfg.conflict_other_accel_mps2)  # earliest arrival
+    clear = _time_to_cover(exit_, v, 0.0)  # at the current speed
+    margin = cfg.risk.conflict_margin(risk[conflicts.pairs])
+    ctrl = controlled[conflicts.pairs]
+    prio = conflicts.priority.copy()
+    fcfs = prio == FIRST_COME
+    prio[fcfs] = np.where(reach[fcfs, 0] <= reach[fcfs, 1], 0, 1)
+    clears_first = np.stack(
+        [clear[:, 0] + margin[:, 0] <= reach[:, 1], clear[:, 1] + margin[:, 1] <= reach[:, 0]], 1
+    )
+    goes = np.zeros_like(committed)
+    for side in (0, 1):
+        other = 1 - side
+        goes[:, side] = (
+            committed[:, side] | clears_first[:, side] | ((prio == side) & ~committed[:, other])
+        )
+    # Never both within the margin: the vehicle without priority yields unless it is
+    # committed, and then the one with priority yields (unless it is committed too).
+    clash = goes[:, 0] & goes[:, 1] & ~clears_first[:, 0] & ~clears_first[:, 1]
+    for side in (0, 1):
+        without = clash & (prio != side) & ~committed[:, side]
+        goes[without, side] = False
+    clash &= goes[:, 0] & goes[:, 1]
+    for side in (0, 1):
+        goes[clash & ~committed[:, side], side] = False
+    stops = ctrl & ~goes
+    rows, gaps = [], []
+    for side in (0, 1):
+        stop = stops[:, side]
+        rows.append(np.stack([conflicts.pairs[stop, side], np.full(int(stop.sum()), -1)], 1))
+        gaps.append(np.maximum(entry[stop, side], 0.0))
+    return stops, np.concatenate(rows).astype(np.int64), np.concatenate(gaps)
