@@ -43,6 +43,7 @@ from pettingzoo import ParallelEnv
 from scenarios.observe import Observer
 from scenarios.registry import get_spec
 from scenarios.rewards import TERM_NAMES, CostFn, GapCriterion, RewardWeights, reward_terms
+from scenarios.sumo.lanes import scene_lanes
 from scenarios.sumo.scene import Scene
 from scenarios.sumo.world import World
 
@@ -167,22 +168,32 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         accel = np.full(sc.n, np.nan)
         lc = np.zeros(sc.n, dtype=np.int64)
         index = sc.index()
-        for agent, act in actions.items():
+        rows: list[int] = []
+        for agent in actions:
             i = index.get(agent)
             if i is None or agent not in self._live:
                 raise ValueError(f"action for {agent!r}, which is not a live agent")
-            if self.action_type == "continuous":
-                a = np.asarray(act, dtype=float).reshape(2)
-                accel[i] = min(max(float(a[0]), self.accel_min_mps2), self.accel_max_mps2)
-                lc[i] = 1 if a[1] > LANE_CHANGE_THRESHOLD else (
-                    -1 if a[1] < -LANE_CHANGE_THRESHOLD else 0)
-            else:
+            rows.append(i)
+        if not rows:
+            return accel, lc
+        at = np.array(rows, dtype=np.int64)
+        if self.action_type == "continuous":
+            acts = np.array([np.asarray(a, dtype=float).reshape(2) for a in actions.values()],
+                            dtype=float).reshape(len(rows), 2)
+            accel[at] = np.minimum(np.maximum(acts[:, 0], self.accel_min_mps2),
+                                   self.accel_max_mps2)
+            lc[at] = np.where(acts[:, 1] > LANE_CHANGE_THRESHOLD, 1,
+                              np.where(acts[:, 1] < -LANE_CHANGE_THRESHOLD, -1, 0))
+        else:
+            n_act = 3 * len(self.accel_levels_mps2)
+            for agent, act in actions.items():
                 k = int(act)
-                if not 0 <= k < 3 * len(self.accel_levels_mps2):
+                if not 0 <= k < n_act:
                     raise ValueError(f"discrete action {k} out of range for {agent!r}")
+                i = index[agent]
                 accel[i], lc[i] = self.accel_levels_mps2[k // 3], k % 3 - 1
         if lc.any():
-            lanes = np.array([self.observer._lane(ln)[0] for ln in sc.lane_ids])
+            lanes = self.observer.lane_features(sc, np.arange(sc.n))[:, 0]
             target = sc.lane_index + lc
             lc[(target < 0) | (target >= lanes)] = 0
         return accel, lc
@@ -215,8 +226,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
                            + [0.0] * len(new))
         lane_chg = np.array([lc[prev_index[a]] for a in all_ids[:len(ego_ids)]]
                             + [0] * len(new))
-        limit = np.array([self.world.net.lane_speed_mps.get(sc.lane_ids[int(i)], 13.89)
-                          for i in ego])
+        limit = self._speed_limits(sc, ego)
         terms = reward_terms(sc, ego, limit, applied, lane_chg)
         terms[len(ego_ids):] = 0.0
         barrier = np.asarray(self.cost_fn(sc), dtype=float)[ego] if len(ego) else np.zeros(0)
@@ -307,6 +317,13 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         self.close()
 
     # ------------------------------------------------------------------ helpers
+    def _speed_limits(self, sc: Scene, ego: np.ndarray) -> np.ndarray:
+        got = scene_lanes(sc)
+        if got is not None:
+            return got[0].speed[got[1][ego]]
+        return np.array([self.world.net.lane_speed_mps.get(sc.lane_ids[int(i)], 13.89)
+                         for i in ego], dtype=float).reshape(len(ego))
+
     def _observe(self, sc: Scene, ego: np.ndarray) -> dict[str, np.ndarray]:
         mat = self.observer.observe(sc, ego)
         obs = {sc.ids[int(i)]: mat[r] for r, i in enumerate(ego)}
@@ -328,10 +345,16 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         if sc.overlap.any():
             over[sc.pairs[sc.overlap, 0]] = True
         names = ids if ids is not None else [sc.ids[int(i)] for i in ego]
-        out = {a: self._info(terms[r], float(c_coll[r]), float(c_bar[r]), int(sc.context[i]),
-                             bool(collided[r]), False, bool(over[i]))
-               for r, (a, i) in enumerate(zip(names, ego.tolist(), strict=True))}
-        if ids is None:
-            for info in out.values():
-                info.pop("reward_terms_vec")
+        ego = np.asarray(ego, dtype=np.int64)
+        cols = zip(names, terms.tolist(), np.asarray(c_coll, dtype=float).tolist(),
+                   np.asarray(c_bar, dtype=float).tolist(), sc.context[ego].tolist(),
+                   np.asarray(collided, dtype=bool).tolist(), over[ego].tolist(), strict=True)
+        out: dict[str, dict[str, Any]] = {}
+        for r, (a, t, cc, cb, ctx, col, ov) in enumerate(cols):
+            info = {"reward_terms": dict(zip(TERM_NAMES, t, strict=True)), "cost": cc + cb,
+                    "cost_collision": cc, "cost_barrier": cb, "context": ctx,
+                    "collided": col, "arrived": False, "overlap": ov}
+            if ids is not None:
+                info["reward_terms_vec"] = terms[r]
+            out[a] = info
         return out

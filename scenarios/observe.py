@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from scenarios.sumo.lanes import scene_lanes
 from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.scene import Scene
 
@@ -47,10 +48,14 @@ def obs_names(k: int) -> tuple[str, ...]:
 
 
 def _nearest(key: np.ndarray, value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique keys and, per key, the index (into ``key``) of its smallest ``value``."""
+    """Unique keys and, per key, the index (into ``key``) of its smallest ``value`` (the
+    first such index on ties)."""
     order = np.lexsort((value, key))
-    uk, first = np.unique(key[order], return_index=True)
-    return uk, order[first]
+    ks = key[order]
+    first = np.empty(len(ks), dtype=bool)
+    first[:1] = True
+    np.not_equal(ks[1:], ks[:-1], out=first[1:])
+    return ks[first], order[first]
 
 
 class Observer:
@@ -71,6 +76,17 @@ class Observer:
             self._lane_feats[lane] = got
         return got
 
+    def lane_features(self, sc: Scene, idx: np.ndarray) -> np.ndarray:
+        """(len(idx), 3) lanes on the edge, lane length, in a junction of scene vehicles."""
+        got = scene_lanes(sc)
+        if got is not None:
+            tab, codes = got
+            c = codes[idx]
+            return np.stack([tab.n_lanes[c].astype(float), tab.length[c],
+                             tab.internal[c].astype(float)], axis=1)
+        return np.array([self._lane(sc.lane_ids[int(i)]) for i in idx],
+                        dtype=float).reshape(len(idx), 3)
+
     def observe(self, sc: Scene, ego: np.ndarray) -> np.ndarray:
         a, n, cap = len(ego), sc.n, self.range_m
         out = np.zeros((a, self.size), dtype=np.float64)
@@ -79,7 +95,7 @@ class Observer:
         row_of = np.full(n, -1, dtype=np.int64)
         row_of[ego] = np.arange(a)
         v = sc.speed_mps
-        lane = np.array([self._lane(sc.lane_ids[int(i)]) for i in ego], dtype=float).reshape(a, 3)
+        lane = self.lane_features(sc, ego)
         out[:, 0], out[:, 1], out[:, 2] = v[ego], sc.accel_mps2[ego], sc.length_m[ego]
         out[:, 3], out[:, 4] = sc.lane_index[ego], lane[:, 0]
         out[:, 5] = np.minimum(np.maximum(lane[:, 1] - sc.lane_pos_m[ego], 0.0), cap)
@@ -146,7 +162,8 @@ class Observer:
         order = np.argsort(dsel, axis=1)
         near, dsel = near[rows, order], dsel[rows, order]
         dn = d[rows, near]  # (A, kk, 2)
-        theta = np.deg2rad(np.nan_to_num(sc.heading_deg[ego], nan=90.0))
+        h = sc.heading_deg[ego]
+        theta = np.deg2rad(np.where(np.isnan(h), 90.0, h))
         fx, fy = np.sin(theta)[:, None], np.cos(theta)[:, None]  # SUMO: 0 = north, clockwise
         fwd = dn[..., 0] * fx + dn[..., 1] * fy
         left = -dn[..., 0] * fy + dn[..., 1] * fx

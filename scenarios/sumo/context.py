@@ -51,33 +51,28 @@ def label_contexts(
     lab = np.zeros(n, dtype=np.int8)
     if n == 0:
         return lab
-    fol = pairs[:, 0] if pairs.size else np.zeros(0, dtype=np.int64)
-
-    def has(kinds: tuple[ObstacleKind, ...], limit: np.ndarray | float) -> np.ndarray:
-        out = np.zeros(n, dtype=bool)
-        if fol.size == 0:
-            return out
-        sel = kind == int(kinds[0])
-        for k in kinds[1:]:
-            sel |= kind == int(k)
-        lim = limit[fol] if isinstance(limit, np.ndarray) else limit
-        sel &= gap < lim
-        out[fol[sel]] = True
-        return out
-
-    follow_lim = 5.0 + FOLLOW_GAP_S * speed
-    rules: list[tuple[Context, np.ndarray]] = [
-        (Context.CAR_FOLLOWING, has((ObstacleKind.VEHICLE,), follow_lim)),
-        (Context.LANE_CHANGE, since_lane_change_s < LANE_CHANGE_WINDOW_S),
-        (Context.ON_RAMP_MERGE, on_merge_lane),
-        (Context.ROUNDABOUT_ENTRY, roundabout_entry),
-        (Context.YIELDING_AT_JUNCTION,
-         has((ObstacleKind.CONFLICT, ObstacleKind.EXIT_BLOCKED), NEAR_M)),
-        (Context.PEDESTRIAN_CROSSING_AHEAD, has((ObstacleKind.PEDESTRIAN,), NEAR_M)),
-        (Context.STOPPED_AT_RED_LIGHT,
-         has((ObstacleKind.RED_LIGHT, ObstacleKind.YELLOW_LIGHT), NEAR_M)),
-    ]
-    for ctx, mask in rules:  # later rules override earlier ones
-        lab[mask] = int(ctx)
+    # rank of each rule in the order above (a later rule wins: the highest rank applies)
+    rank = np.zeros(n, dtype=np.int8)
+    if pairs.size:
+        fol = pairs[:, 0]
+        row_rank = _KIND_RANK[kind]
+        lim = np.where(row_rank == 1, 5.0 + FOLLOW_GAP_S * speed[fol], NEAR_M)
+        ok = gap < lim
+        np.maximum.at(rank, fol[ok], row_rank[ok])
+    rank = np.maximum(rank, np.where(roundabout_entry, 4, np.where(
+        on_merge_lane, 3, np.where(since_lane_change_s < LANE_CHANGE_WINDOW_S, 2, 0))))
+    lab = _RANK_CONTEXT[rank]
     lab[~controlled] = -1
     return lab
+
+
+# rule ranks: 1 car-following, 2 lane-change, 3 on-ramp merge, 4 roundabout entry, 5 yielding,
+# 6 pedestrian crossing ahead, 7 stopped at a red light
+_RANK_CONTEXT = np.array([Context.FREE_FLOW, Context.CAR_FOLLOWING, Context.LANE_CHANGE,
+                          Context.ON_RAMP_MERGE, Context.ROUNDABOUT_ENTRY,
+                          Context.YIELDING_AT_JUNCTION, Context.PEDESTRIAN_CROSSING_AHEAD,
+                          Context.STOPPED_AT_RED_LIGHT], dtype=np.int8)
+_KIND_RANK = np.zeros(max(ObstacleKind) + 1, dtype=np.int8)
+_KIND_RANK[[ObstacleKind.VEHICLE, ObstacleKind.CONFLICT, ObstacleKind.EXIT_BLOCKED,
+            ObstacleKind.PEDESTRIAN, ObstacleKind.RED_LIGHT, ObstacleKind.YELLOW_LIGHT]] = (
+    1, 5, 5, 6, 7, 7)

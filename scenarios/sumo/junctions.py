@@ -42,7 +42,7 @@ import numpy as np
 
 from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.netinfo import NetInfo
-from scenarios.sumo.scene import VAR_LANE_ID, VAR_LANEPOSITION, ObstacleRows, _f, _i2
+from scenarios.sumo.scene import ObstacleRows, _f, _i2
 
 CONFLICT_MARGIN_M = 4.0
 AT_POINT_M = 2.5
@@ -58,59 +58,107 @@ def _arrival_s(dist: np.ndarray, v: np.ndarray, a: float) -> np.ndarray:
     return (-v + np.sqrt(v * v + 2.0 * a * d)) / a
 
 
+class NextLinks:
+    """The junction path a vehicle on an approach lane will take (first entry of
+    ``vehicle.getNextLinks``) and whether its link has priority.
+
+    The path is asked of SUMO once per (vehicle, lane) and cached: it follows from the lane and
+    the route. The priority of a signalised link changes with its light, so after the first
+    answer it is read from the light's current state (uppercase: priority, as SUMO's
+    ``MSLink::havePriority``), one ``getRedYellowGreenState`` per light per step; an
+    unsignalised link keeps its state."""
+
+    def __init__(self, sumo: Any, net: NetInfo) -> None:
+        self.sumo, self.net = sumo, net
+        self._cache: dict[str, tuple[str, int, bool, str]] = {}  # vid -> lane, code, prio, via
+        self._tls: dict[str, str] = {}
+
+    def new_step(self) -> None:
+        self._tls.clear()
+
+    def forget(self, vid: str) -> None:
+        self._cache.pop(vid, None)
+
+    def get(self, vid: str, lane: str) -> tuple[int, bool]:
+        """(path code or -1, priority) of the vehicle's next link."""
+        got = self._cache.get(vid)
+        if got is not None and got[0] == lane:
+            _, code, prio, via = got
+            tl = self.net.link_tls.get(via)
+            if tl is not None:
+                state = self._tls.get(tl[0])
+                if state is None:
+                    state = self._tls[tl[0]] = self.sumo.trafficlight.getRedYellowGreenState(tl[0])
+                prio = "A" <= state[tl[1]] <= "Z"
+            return code, prio
+        links = self.sumo.vehicle.getNextLinks(vid)
+        via = links[0][4] if links else ""
+        code = self.net.path_index.get(via, -1) if links else -1
+        prio = bool(links[0][1]) if links else True
+        self._cache[vid] = (lane, code, prio, via)
+        return code, prio
+
+
 def junction_rows(
-    sumo: Any,
     net: NetInfo,
+    next_links: NextLinks,
     ids: list[str],
-    subs: dict[str, dict[int, Any]],
+    lanes: list[str],
+    lane_path: np.ndarray,
+    lane_approach: np.ndarray,
+    lane_len: np.ndarray,
+    pos: np.ndarray,
     controlled: np.ndarray,
     speed: np.ndarray,
     length: np.ndarray,
     rows: ObstacleRows,
     lookahead_m: float,
     yield_horizon_s: float,
-    approach_lanes: frozenset[str],
     entered: dict[str, tuple[float, bool]],
     time_s: float,
     following: np.ndarray,
 ) -> tuple[np.ndarray, ...]:
     """Add pedestrian, diverging-leader and conflict rows; return the conflict arrays.
 
+    Per vehicle: ``lanes`` its lane id, ``lane_path`` the path code of its lane (-1 off the
+    junction paths), ``lane_approach`` whether a path starts at its lane's end, ``lane_len`` its
+    lane's length, ``pos`` its lane position.
     ``entered`` maps vehicle id -> (time it entered its junction, or inf while approaching;
     whether its link had priority), kept across steps by the caller and updated here.
     ``following`` (F, 2) holds the [follower, leader] rows found so far: a controlled vehicle
     never yields to a foe that follows it."""
     n = len(ids)
-    code = np.full(n, -1, dtype=np.int64)
-    d0 = np.full(n, np.inf)
+    code = lane_path.copy()
+    d0 = np.where(code >= 0, -pos, np.inf)
     prio = np.ones(n, dtype=bool)
     t_in = np.full(n, np.inf)
-    pidx = net.path_index
-    for i, vid in enumerate(ids):
-        sub = subs[vid]
-        lane, pos = sub[VAR_LANE_ID], float(sub[VAR_LANEPOSITION])
-        if lane in pidx:
-            t0, p0 = entered.get(vid, (np.inf, True))
-            if t0 == np.inf:
-                entered[vid] = (time_s, p0)
-            t_in[i], prio[i] = entered[vid]
-            code[i], d0[i] = pidx[lane], -pos
-        elif lane in approach_lanes and net.lane_length[lane] - pos < lookahead_m:
-            links = sumo.vehicle.getNextLinks(vid)
-            if not links or links[0][4] not in pidx:
-                entered.pop(vid, None)
-                continue
-            code[i], d0[i], prio[i] = pidx[links[0][4]], net.lane_length[lane] - pos, links[0][1]
-            entered[vid] = (np.inf, bool(prio[i]))
-        else:
-            entered.pop(vid, None)
+    near = np.flatnonzero((code < 0) & lane_approach & (lane_len - pos < lookahead_m))
+    active: set[str] = set()
+    for i in np.flatnonzero(code >= 0).tolist():
+        vid = ids[i]
+        t0, p0 = entered.get(vid, (np.inf, True))
+        if t0 == np.inf:
+            entered[vid] = (time_s, p0)
+        t_in[i], prio[i] = entered[vid]
+        active.add(vid)
+    for i in near.tolist():
+        vid = ids[i]
+        c, p = next_links.get(vid, lanes[i])
+        if c < 0:
+            continue
+        code[i], d0[i], prio[i] = c, lane_len[i] - pos[i], p
+        entered[vid] = (np.inf, bool(p))
+        active.add(vid)
+    if len(entered) > len(active):
+        for vid in [v for v in entered if v not in active]:
+            del entered[vid]
     ego = np.flatnonzero(controlled & (code >= 0))
     foe = np.flatnonzero(code >= 0)
     empty = (_i2([]), _f([]), _f([]), np.zeros(0, dtype=bool))
     if ego.size == 0:
         return empty
-    _pedestrian_rows(sumo, net, ego, code, d0, rows, lookahead_m)
-    _keep_clear_rows(net, ids, subs, ego, code, d0, speed, length, rows)
+    _pedestrian_rows(next_links.sumo, net, ego, code, d0, rows, lookahead_m)
+    _keep_clear_rows(net, lanes, pos, ego, code, d0, speed, length, rows)
     ce, cf = code[ego][:, None], code[foe][None, :]
     same = ego[:, None] == foe[None, :]
     # diverging paths: a foe ahead whose rear has not yet left the shared start area
@@ -153,19 +201,19 @@ def junction_rows(
     return np.stack([ei, fj], axis=1), de, df, y.astype(bool)
 
 
-def _keep_clear_rows(net: NetInfo, ids: list[str], subs: dict[str, dict[int, Any]],
-                     ego: np.ndarray, code: np.ndarray, d0: np.ndarray, speed: np.ndarray,
-                     length: np.ndarray, rows: ObstacleRows) -> None:
+def _keep_clear_rows(net: NetInfo, lanes: list[str], pos: np.ndarray, ego: np.ndarray,
+                     code: np.ndarray, d0: np.ndarray, speed: np.ndarray, length: np.ndarray,
+                     rows: ObstacleRows) -> None:
     """Stop line of the junction when the ego's exit lane has no room for it."""
     outside = [int(i) for i in ego if d0[i] > 0.0]
     if not outside:
         return
     exits = {net.path_to.get(net.path_ids[code[i]], "") for i in outside}
     room: dict[str, float] = {}  # exit lane -> free length behind its last slow vehicle
-    for k, vid in enumerate(ids):
-        lane = subs[vid][VAR_LANE_ID]
-        if lane in exits and speed[k] < STOPPED_MPS * 4:
-            rear = float(subs[vid][VAR_LANEPOSITION]) - float(length[k])
+    slow = (speed < STOPPED_MPS * 4).tolist()
+    for k, lane in enumerate(lanes):
+        if slow[k] and lane in exits:
+            rear = float(pos[k]) - float(length[k])
             room[lane] = min(room.get(lane, np.inf), rear)
     for i in outside:
         free = room.get(net.path_to.get(net.path_ids[code[i]], ""), np.inf)

@@ -49,6 +49,11 @@ class NetInfo:
     chain_off: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # normal lane -> edges it has a connection to (a lane missing from it is a dead end)
     lane_next_edges: dict[str, frozenset[str]] = field(default_factory=dict)
+    # head internal lane (via) of a connection -> its static link state (``state`` attribute)
+    link_state: dict[str, str] = field(default_factory=dict)
+    # head internal lane of a signalised connection -> (traffic light id, link index)
+    link_tls: dict[str, tuple[str, int]] = field(default_factory=dict)
+    tls_ids: tuple[str, ...] = ()
 
 
 def _shape(text: str) -> np.ndarray:
@@ -116,6 +121,7 @@ def load_netinfo(net_file: Path) -> NetInfo:
             elif func == "internal" and lane.get("allow") != "pedestrian":
                 internal_vehicle_lanes.append(lid)
     info.crossing_edges = tuple(sorted(crossing_lanes))
+    info.tls_ids = tuple(sorted({t.get("id", "") for t in root.iter("tlLogic")}))
     nxt: dict[str, str] = {}
     nxt_edges: dict[str, set[str]] = {}
     for con in root.iter("connection"):
@@ -129,6 +135,9 @@ def load_netinfo(net_file: Path) -> NetInfo:
         if via:
             info.path_from[via] = from_lane
             info.path_to[via] = to_lane
+            info.link_state[via] = con.get("state", "M")
+            if con.get("tl"):
+                info.link_tls[via] = (con.get("tl", ""), int(con.get("linkIndex", "-1")))
         nxt_edges.setdefault(from_lane, set()).add(to_lane.rsplit("_", 1)[0])
     info.lane_next_edges = {k: frozenset(v) for k, v in nxt_edges.items()}
     heads = [lid for lid in internal_vehicle_lanes if lid in info.path_from]

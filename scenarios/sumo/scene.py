@@ -124,18 +124,18 @@ class ObstacleRows:
         return np.concatenate(parts)
 
 
-def leader_rows(ids: list[str], subs: dict[str, dict[int, Any]], min_gap: np.ndarray,
-                index: dict[str, int], rows: ObstacleRows) -> None:
-    """Same-lane leaders from the VAR_LEADER subscription; SUMO's distance excludes the
-    follower's minGap, which is added back to get the bumper-to-bumper gap."""
-    leads = [subs[v][VAR_LEADER] for v in ids]
-    fol = [i for i, ld in enumerate(leads) if ld and ld[0] in index]  # traci: None
-    if not fol:
+def leader_rows(leads: list[Any], min_gap: np.ndarray, index: dict[str, int],
+                rows: ObstacleRows) -> None:
+    """Same-lane leaders from the VAR_LEADER subscription (``leads[i]`` = (leader id, distance),
+    traci: None); SUMO's distance excludes the follower's minGap, which is added back to get
+    the bumper-to-bumper gap."""
+    found = [(i, index[ld[0]], ld[1]) for i, ld in enumerate(leads) if ld and ld[0] in index]
+    if not found:
         return
-    f = np.array(fol, dtype=np.int64)
-    lead = np.array([index[leads[i][0]] for i in fol], dtype=np.int64)
-    gap = np.array([leads[i][1] for i in fol], dtype=float) + min_gap[f]
-    rows.extend(np.stack([f, lead], axis=1), gap, ObstacleKind.VEHICLE)
+    arr = np.array(found, dtype=float)
+    f = arr[:, 0].astype(np.int64)
+    pairs = np.stack([f, arr[:, 1].astype(np.int64)], axis=1)
+    rows.extend(pairs, arr[:, 2] + min_gap[f], ObstacleKind.VEHICLE)
 
 
 def tls_rows(sumo: Any, ctrl: list[int], ids: list[str], rows: ObstacleRows,
@@ -143,8 +143,9 @@ def tls_rows(sumo: Any, ctrl: list[int], ids: list[str], rows: ObstacleRows,
     """Stop lines of red (r, R) and yellow (y, Y) lights ahead of controlled vehicles.
 
     (``getNextTLS`` is called directly: libsumo does not decode it as a subscription.)"""
+    next_tls = sumo.vehicle.getNextTLS
     for i in ctrl:
-        for _tls, _link, dist, state in sumo.vehicle.getNextTLS(ids[i]):
+        for _tls, _link, dist, state in next_tls(ids[i]):
             if dist > lookahead_m:
                 break
             if state in "rRyYuU":
@@ -153,44 +154,55 @@ def tls_rows(sumo: Any, ctrl: list[int], ids: list[str], rows: ObstacleRows,
                 break
 
 
-def lane_end_rows(ctrl: list[int], ids: list[str], subs: dict[str, dict[int, Any]],
+def lane_end_rows(ctrl: list[int], ids: list[str], lanes: list[str], pos: np.ndarray,
+                  lane_len: np.ndarray, route_index: dict[int, int],
                   routes: dict[str, tuple[str, ...]], lane_next: dict[str, frozenset[str]],
-                  lane_length: dict[str, float], rows: ObstacleRows, lookahead_m: float) -> None:
+                  rows: ObstacleRows, lookahead_m: float) -> None:
     """End of the current lane when it does not lead to the route's next edge (an ending
-    acceleration lane, or a turn lane for another direction): a stationary obstacle."""
+    acceleration lane, or a turn lane for another direction): a stationary obstacle.
+    ``route_index`` maps a controlled vehicle's scene index to its route index."""
+    empty: frozenset[str] = frozenset()
     for i in ctrl:
-        sub = subs[ids[i]]
-        lane = str(sub[VAR_LANE_ID])
-        if lane.startswith(":"):
+        lane = lanes[i]
+        if lane[0] == ":":
             continue
-        route, k = routes[ids[i]], int(sub.get(VAR_ROUTE_INDEX, -1))
-        if 0 <= k < len(route) - 1 and route[k + 1] not in lane_next.get(lane, frozenset()):
-            gap = lane_length[lane] - float(sub[VAR_LANEPOSITION])
+        route, k = routes[ids[i]], route_index.get(i, -1)
+        if 0 <= k < len(route) - 1 and route[k + 1] not in lane_next.get(lane, empty):
+            gap = float(lane_len[i]) - float(pos[i])
             if gap < lookahead_m:
                 rows.add(i, -1, max(gap, 0.0), ObstacleKind.LANE_END)
 
 
+# getNeighbors mode bits: 1 = right (else left), 2 = leaders (else followers)
+_LAT_QUERIES = ((1, 1, 2), (1, -1, 0), (-1, 1, 3), (-1, -1, 1))  # (side, role, mode)
+
+
 def lateral_rows(sumo: Any, ctrl: list[int], ids: list[str], min_gap: dict[str, float],
-                 index: dict[str, int]) -> tuple[np.ndarray, ...]:
-    """Leaders and followers on the left and right lanes of each controlled vehicle."""
-    pairs: list[tuple[int, int]] = []
-    side: list[int] = []
-    role: list[int] = []
-    gaps: list[float] = []
+                 index: dict[str, int], lane_index: np.ndarray,
+                 n_lanes: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Leaders and followers on the left and right lanes of each controlled vehicle.
+
+    SUMO answers nothing for a side without a lane (``getParallelLane`` is null: no opposite
+    edges in these networks), so only the sides within ``[0, n_lanes)`` are asked."""
+    out: list[tuple[int, int, int, int, float]] = []
     neighbors = sumo.vehicle.getNeighbors
+    li, nl = lane_index.tolist(), n_lanes.tolist()
     for i in ctrl:
         vid = ids[i]
-        # getNeighbors mode bits: 1 = right (else left), 2 = leaders (else followers)
-        for s, r, mode in ((1, 1, 2), (1, -1, 0), (-1, 1, 3), (-1, -1, 1)):
+        own = min_gap[vid]
+        has_left, has_right = li[i] + 1 < nl[i], li[i] > 0
+        for s, r, mode in _LAT_QUERIES:
+            if not (has_left if s == 1 else has_right):
+                continue
             for other, dist in neighbors(vid, mode):
                 j = index.get(other)
-                if j is None:
-                    continue
-                pairs.append((i, j))
-                side.append(s)
-                role.append(r)
-                gaps.append(float(dist) + (min_gap[vid] if r == 1 else min_gap[other]))
-    gap = _f(gaps)
+                if j is not None:
+                    out.append((i, j, s, r, dist + (own if r == 1 else min_gap[other])))
+    if not out:
+        return (_i2([]), np.zeros(0, dtype=np.int8), np.zeros(0, dtype=np.int8), _f([]),
+                np.zeros(0, dtype=bool))
+    arr = np.array(out, dtype=float)
+    gap = arr[:, 4]
     # a neighbour alongside (overlapping longitudinally) has a negative gap: report 0, flag it
-    return (_i2(pairs), np.array(side, dtype=np.int8), np.array(role, dtype=np.int8),
+    return (arr[:, :2].astype(np.int64), arr[:, 2].astype(np.int8), arr[:, 3].astype(np.int8),
             np.maximum(gap, 0.0), gap < 0.0)

@@ -34,15 +34,18 @@ from scenarios.drivers import is_av_type
 from scenarios.registry import ScenarioSpec, get_spec
 from scenarios.sumo.context import label_contexts
 from scenarios.sumo.events import CollisionLog, loops_xml
-from scenarios.sumo.junctions import junction_rows
+from scenarios.sumo.junctions import NextLinks, junction_rows
+from scenarios.sumo.lanes import LaneTable
 from scenarios.sumo.netinfo import NetInfo, load_netinfo
 from scenarios.sumo.scene import (
-    BASE_VARS,
+    VAR_ACCELERATION,
     VAR_ANGLE,
     VAR_LANE_ID,
-    VAR_LANE_INDEX,
+    VAR_LANEPOSITION,
     VAR_LEADER,
+    VAR_POSITION,
     VAR_ROUTE_INDEX,
+    VAR_SPEED,
     ObstacleRows,
     Scene,
     lane_end_rows,
@@ -53,6 +56,9 @@ from scenarios.sumo.scene import (
 
 SPEED_MODE_ALL_CHECKS_OFF = 32
 LANE_CHANGE_MODE_NO_AUTONOMY = 0
+# subscribed for every vehicle (road id and lane index follow from the lane id: LaneTable)
+SUB_VARS = (VAR_SPEED, VAR_LANE_ID, VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION)
+SUB_VARS_CONTROLLED = (*SUB_VARS, VAR_ROUTE_INDEX, VAR_ANGLE)
 _ACTIVE: dict[str, Any] = {}  # backend "libsumo" -> the open World
 
 
@@ -85,7 +91,10 @@ class World:
         self.collisions = CollisionLog()
         self.demand_sample: DemandSample | None = None
         self.net: NetInfo = load_netinfo(self.spec.net_file)
-        self._approach = frozenset(self.net.path_from.values())
+        self.lanes = LaneTable(self.net)
+        self._links: NextLinks | None = None
+        self._static: tuple[list[str], dict[str, int], np.ndarray, np.ndarray, np.ndarray] = (
+            [], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
         self._sumo: Any = None
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._loops: list[tuple[str, str, float]] = []
@@ -153,6 +162,8 @@ class World:
             traci.start(cmd, label=label)
             self._sumo = traci.getConnection(label)
         self.time_s = 0.0
+        self._links = NextLinks(self._sumo, self.net)
+        self._static = ([], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
         for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
                   self._last_edge, self._entered, self._routes):
             d.clear()
@@ -196,12 +207,18 @@ class World:
         if sc is None:
             raise RuntimeError("world not started")
         veh = self.sumo.vehicle
-        for i in sc.controlled_idx:
-            vid = sc.ids[i]
-            if accel is not None and np.isfinite(accel[i]):
-                veh.setSpeed(vid, max(0.0, float(sc.speed_mps[i] + accel[i] * self.dt)))
-            if lane_change is not None and int(lane_change[i]) != 0:
-                veh.changeLaneRelative(vid, int(np.sign(lane_change[i])), self.dt)
+        ctrl = sc.controlled_idx
+        if accel is not None and ctrl.size:
+            a = np.asarray(accel, dtype=float)[ctrl]
+            ok = np.isfinite(a)
+            v = np.maximum(0.0, sc.speed_mps[ctrl] + a * self.dt)
+            for i, vi in zip(ctrl[ok].tolist(), v[ok].tolist(), strict=True):
+                veh.setSpeed(sc.ids[i], vi)
+        if lane_change is not None and ctrl.size:
+            lc = np.asarray(lane_change)[ctrl]
+            for i, d in zip(ctrl.tolist(), lc.tolist(), strict=True):
+                if int(d) != 0:
+                    veh.changeLaneRelative(sc.ids[i], int(np.sign(d)), self.dt)
 
     def step(self, accel: np.ndarray | None = None,
              lane_change: np.ndarray | None = None) -> Scene:
@@ -231,85 +248,116 @@ class World:
         self._ctrl[vid] = ctrl
         self._len[vid] = float(veh.getLength(vid))
         self._min_gap[vid] = float(veh.getMinGap(vid))
-        veh.subscribe(vid, (*BASE_VARS, VAR_ROUTE_INDEX, VAR_ANGLE) if ctrl else BASE_VARS)
+        veh.subscribe(vid, SUB_VARS_CONTROLLED if ctrl else SUB_VARS)
         veh.subscribeLeader(vid, self.leader_lookahead_m)
         if ctrl:
             self._routes[vid] = tuple(veh.getRoute(vid))
             veh.setSpeedMode(vid, SPEED_MODE_ALL_CHECKS_OFF)
             veh.setLaneChangeMode(vid, LANE_CHANGE_MODE_NO_AUTONOMY)
 
+    def _static_arrays(self, ids: list[str]) -> tuple[dict[str, int], np.ndarray, np.ndarray,
+                                                      np.ndarray]:
+        """Index, length, minGap and controlled of the vehicles, rebuilt when ``ids`` change."""
+        st = self._static
+        if st[0] != ids:
+            n = len(ids)
+            st = (ids, {v: i for i, v in enumerate(ids)},
+                  np.array([self._len[v] for v in ids], dtype=float).reshape(n),
+                  np.array([self._min_gap[v] for v in ids], dtype=float).reshape(n),
+                  np.array([self._ctrl.get(v, False) for v in ids], dtype=bool).reshape(n))
+            self._static = st
+        return st[1], st[2], st[3], st[4]
+
     def _collect(self) -> Scene:
         sim = self.sumo.simulation
+        links = self._links
+        assert links is not None
+        links.new_step()
         for vid in sim.getDepartedIDList():
             self._on_depart(vid)
         for vid in sim.getArrivedIDList():
             for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
                       self._last_edge, self._entered, self._routes):
                 d.pop(vid, None)
+            links.forget(vid)
         subs: dict[str, dict[int, Any]] = self.sumo.vehicle.getAllSubscriptionResults()
         # (libsumo can hand back results of a previous, closed run: keep this run's vehicles)
-        ids = [v for v in subs if v in self._len and VAR_LEADER in subs[v]]
+        ids = [v for v, s in subs.items() if v in self._len and VAR_LEADER in s]
         n = len(ids)
-        index = {v: i for i, v in enumerate(ids)}
+        index, length, min_gap, controlled = self._static_arrays(ids)
         vals = [subs[v] for v in ids]
-        speed = np.array([s[64] for s in vals], dtype=float).reshape(n)
-        controlled = np.array([self._ctrl.get(v, False) for v in ids], dtype=bool).reshape(n)
-        length = np.array([self._len[v] for v in ids], dtype=float).reshape(n)
+        num = np.array([(s[VAR_SPEED], s[VAR_LANEPOSITION], s[VAR_ACCELERATION]) for s in vals],
+                       dtype=float).reshape(n, 3)
+        speed, pos = num[:, 0], num[:, 1]
+        xy = np.array([s[VAR_POSITION] for s in vals], dtype=float).reshape(n, 2)
+        lanes = [s[VAR_LANE_ID] for s in vals]
+        tab = self.lanes
+        lc = tab.codes(lanes)
+        lane_index, lane_len = tab.index[lc], tab.length[lc]
         rows = ObstacleRows()
-        min_gap = np.array([self._min_gap[v] for v in ids], dtype=float).reshape(n)
-        leader_rows(ids, subs, min_gap, index, rows)
-        ctrl = [int(i) for i in np.flatnonzero(controlled)]
-        tls_rows(self.sumo, ctrl, ids, rows, self.junction_lookahead_m)
-        lane_end_rows(ctrl, ids, subs, self._routes, self.net.lane_next_edges,
-                      self.net.lane_length, rows, self.leader_lookahead_m)
-        conf = junction_rows(self.sumo, self.net, ids, subs, controlled, speed, length, rows,
-                             self.junction_lookahead_m, self.yield_horizon_s, self._approach,
-                             self._entered, self.time_s,
-                             rows.arrays()[0])
-        lat = lateral_rows(self.sumo, ctrl, ids, self._min_gap, index)
+        leader_rows([s[VAR_LEADER] for s in vals], min_gap, index, rows)
+        ctrl = np.flatnonzero(controlled).tolist()
+        heading = np.full(n, np.nan)
+        route_index: dict[int, int] = {}
+        for i in ctrl:
+            heading[i] = vals[i][VAR_ANGLE]
+            route_index[i] = int(vals[i][VAR_ROUTE_INDEX])
+        if self.net.tls_ids:
+            tls_rows(self.sumo, ctrl, ids, rows, self.junction_lookahead_m)
+        lane_end_rows(ctrl, ids, lanes, pos, lane_len, route_index, self._routes,
+                      self.net.lane_next_edges, rows, self.leader_lookahead_m)
+        conf = junction_rows(self.net, links, ids, lanes, tab.path[lc], tab.approach[lc],
+                             lane_len, pos, controlled, speed, length, rows,
+                             self.junction_lookahead_m, self.yield_horizon_s, self._entered,
+                             self.time_s, rows.arrays()[0])
+        lat = lateral_rows(self.sumo, ctrl, ids, self._min_gap, index, lane_index,
+                           tab.n_lanes[lc])
         pairs, gaps, kinds = rows.arrays()
-        lanes = [str(s[VAR_LANE_ID]) for s in vals]
-        since_lc, merge, entry = self._lane_history(ctrl, ids, vals, lanes)
+        since_lc, merge, entry = self._lane_history(ctrl, ids, lanes, lc, pos)
         scene = Scene(
-            time_s=self.time_s, ids=ids, speed_mps=speed,
-            accel_mps2=np.array([s[114] for s in vals], dtype=float).reshape(n),
-            lane_ids=lanes,
-            lane_index=np.array([s[VAR_LANE_INDEX] for s in vals], dtype=np.int64).reshape(n),
-            lane_pos_m=np.array([s[86] for s in vals], dtype=float).reshape(n),
-            length_m=length, xy_m=np.array([s[66] for s in vals], dtype=float).reshape(n, 2),
-            controlled=controlled, pairs=pairs, gap_m=gaps, pair_kind=kinds,
+            time_s=self.time_s, ids=ids, speed_mps=speed, accel_mps2=num[:, 2],
+            lane_ids=lanes, lane_index=lane_index, lane_pos_m=pos,
+            length_m=length.copy(), xy_m=xy, controlled=controlled.copy(), pairs=pairs,
+            gap_m=gaps, pair_kind=kinds,
             lat_pairs=lat[0], lat_side=lat[1], lat_role=lat[2], lat_gap_m=lat[3],
             conflicts=conf[0], conflict_ego_dist_m=conf[1], conflict_foe_dist_m=conf[2],
             conflict_ego_yields=conf[3], overlap=rows.overlap(), lat_overlap=lat[4],
-            heading_deg=np.array([s.get(VAR_ANGLE, np.nan) for s in vals], dtype=float).reshape(n),
+            heading_deg=heading,
         )
+        scene.__dict__["_index"] = dict(index)
+        scene.__dict__["_lane_codes"] = lc
+        scene.__dict__["_lane_table"] = tab
         scene.context = label_contexts(n, speed, pairs, gaps, kinds, merge, entry, since_lc,
                                        controlled)
         self.scene = scene
         return scene
 
-    def _lane_history(self, ctrl: list[int], ids: list[str], vals: list[dict[int, Any]],
-                      lanes: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _lane_history(self, ctrl: list[int], ids: list[str], lanes: list[str],
+                      lane_codes: np.ndarray, pos: np.ndarray,
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Seconds since the last lane change, on-merge-lane and roundabout-entry masks
         (controlled vehicles only; the others stay inf / False)."""
         n = len(ids)
         since = np.full(n, np.inf)
         merge = np.zeros(n, dtype=bool)
         entry = np.zeros(n, dtype=bool)
-        spec, t = self.spec, self.time_s
+        spec, t, tab = self.spec, self.time_s, self.lanes
+        codes = lane_codes.tolist()
+        index, lane_len = tab.index.tolist(), tab.length.tolist()
         for i in ctrl:
             vid = ids[i]
-            road, lane_i = str(vals[i][80]), int(vals[i][VAR_LANE_INDEX])
+            k = codes[i]
+            road, lane_i = tab.road[k], index[k]
             prev = self._lane_idx.get(vid)
             if prev is not None and prev[0] == road and prev[1] != lane_i:
                 self._last_lc[vid] = t
             self._lane_idx[vid] = (road, lane_i)
             if vid in self._last_lc:
                 since[i] = t - self._last_lc[vid]
-            if not road.startswith(":"):
+            if road[0] != ":":
                 self._last_edge[vid] = road
             merge[i] = lanes[i] in spec.merge_lanes
             if spec.entry_edges and self._last_edge.get(vid) in spec.entry_edges:
-                rest = self.net.lane_length.get(lanes[i], 0.0) - float(vals[i][86])
-                entry[i] = road.startswith(":") or rest < 50.0
+                rest = lane_len[k] - float(pos[i])
+                entry[i] = road[0] == ":" or rest < 50.0
         return since, merge, entry
