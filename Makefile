@@ -34,6 +34,8 @@ test-slow: setup
 
 bench: setup
 	$(BIN)/python benchmarks/shield_latency.py
+	$(BIN)/python benchmarks/risk_update.py
+	$(BIN)/python benchmarks/env_step.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache .pytest_cache
