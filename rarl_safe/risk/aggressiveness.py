@@ -49,6 +49,12 @@ class AggressivenessTracker:
         self.grid_score = 0.5 * (_normalised(self.grid_max_accel_mps2)
                                  + 1.0 - _normalised(self.grid_headway_s))
         size = self.grid_score.size
+        # per-grid constants of the IDM prediction, (1, G) rows
+        self._desired_speed_row = self.grid_desired_speed_mps[None, :]
+        self._headway_row = self.grid_headway_s[None, :]
+        self._max_accel_row = self.grid_max_accel_mps2[None, :]
+        self._brake_denominator = 2.0 * np.sqrt(self._max_accel_row * cfg.comfortable_decel_mps2)
+        self._log_uniform = -np.log(size)
         self.ids: tuple[str, ...] = ()
         self.log_posterior = np.zeros((0, size))
         # The previous step's state of each tracked vehicle: what its reported accel answered.
@@ -60,16 +66,14 @@ class AggressivenessTracker:
     def predicted_accel_mps2(self, speed_mps: FloatArray, closing_mps: FloatArray,
                              gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
         """(H, G) IDM acceleration of H vehicles under each of the G grid parameters."""
-        cfg = self.cfg
         v = speed_mps[:, None]
-        a_max = self.grid_max_accel_mps2[None, :]
-        free = 1.0 - (v / self.grid_desired_speed_mps[None, :]) ** 4
-        brake = v * closing_mps[:, None] / (2.0 * np.sqrt(a_max * cfg.comfortable_decel_mps2))
-        desired_gap = cfg.standstill_gap_m + np.maximum(
-            0.0, v * self.grid_headway_s[None, :] + brake)
+        free = 1.0 - (v / self._desired_speed_row) ** 4
+        brake = (v * closing_mps[:, None]) / self._brake_denominator
+        desired_gap = self.cfg.standstill_gap_m + np.maximum(0.0, v * self._headway_row + brake)
         interaction = (desired_gap / np.maximum(gap_m, 0.1)[:, None]) ** 2
-        accel = a_max * (free - np.where(has_leader[:, None], interaction, 0.0))
-        return np.maximum(accel, -EMERGENCY_DECEL_MPS2)
+        interaction *= has_leader[:, None]  # x * 0 = 0 exactly: no leader, no interaction
+        accel = self._max_accel_row * (free - interaction)
+        return np.maximum(accel, -EMERGENCY_DECEL_MPS2, out=accel)
 
     def update(self, ids: Sequence[str], speed_mps: FloatArray, accel_mps2: FloatArray,
                closing_mps: FloatArray, gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
@@ -78,26 +82,39 @@ class AggressivenessTracker:
         ``closing_mps`` = own speed - leader speed and ``gap_m`` describe the vehicle's closest
         vehicle leader where ``has_leader`` (ignored elsewhere).
         """
-        kept_new, kept_old, fresh = realign(self.ids, ids)
+        ids = tuple(ids)
         size = self.grid_score.size
-        log_post = np.empty((len(ids), size))
-        log_post[fresh] = -np.log(size)
-        if kept_new.size:
-            pred = self.predicted_accel_mps2(
-                self._prev_speed_mps[kept_old], self._prev_closing_mps[kept_old],
-                self._prev_gap_m[kept_old], self._prev_has_leader[kept_old])
-            resid = (accel_mps2[kept_new, None] - pred) / self.cfg.accel_noise_mps2
-            updated = (1.0 - self.cfg.forgetting) * self.log_posterior[kept_old] - 0.5 * resid**2
-            updated -= updated.max(axis=1, keepdims=True)
-            updated -= np.log(np.exp(updated).sum(axis=1, keepdims=True))
-            log_post[kept_new] = updated
-        self.ids = tuple(ids)
+        if ids == self.ids:  # the same humans as last step: no realignment
+            log_post = self._absorb(self.log_posterior, self._prev_speed_mps,
+                                    self._prev_closing_mps, self._prev_gap_m,
+                                    self._prev_has_leader, accel_mps2)
+        else:
+            kept_new, kept_old, fresh = realign(self.ids, ids)
+            log_post = np.empty((len(ids), size))
+            log_post[fresh] = self._log_uniform
+            if kept_new.size:
+                log_post[kept_new] = self._absorb(
+                    self.log_posterior[kept_old], self._prev_speed_mps[kept_old],
+                    self._prev_closing_mps[kept_old], self._prev_gap_m[kept_old],
+                    self._prev_has_leader[kept_old], accel_mps2[kept_new])
+        self.ids = ids
         self.log_posterior = log_post
+        has = np.array(has_leader, dtype=bool)
         self._prev_speed_mps = np.array(speed_mps, dtype=float)
-        self._prev_closing_mps = np.where(has_leader, closing_mps, 0.0)
-        self._prev_gap_m = np.where(has_leader, gap_m, 1.0)
-        self._prev_has_leader = np.array(has_leader, dtype=bool)
+        self._prev_closing_mps = np.where(has, closing_mps, 0.0)
+        self._prev_gap_m = np.where(has, gap_m, 1.0)
+        self._prev_has_leader = has
         return self.scores()
+
+    def _absorb(self, log_prior: FloatArray, speed_mps: FloatArray, closing_mps: FloatArray,
+                gap_m: FloatArray, has_leader: BoolArray, accel_mps2: FloatArray) -> FloatArray:
+        """(H, G) normalised log-posterior after one observed acceleration per vehicle."""
+        pred = self.predicted_accel_mps2(speed_mps, closing_mps, gap_m, has_leader)
+        resid = (accel_mps2[:, None] - pred) / self.cfg.accel_noise_mps2
+        updated = (1.0 - self.cfg.forgetting) * log_prior - 0.5 * resid**2
+        updated -= updated.max(axis=1, keepdims=True)
+        updated -= np.log(np.exp(updated).sum(axis=1, keepdims=True))
+        return updated
 
     def posterior(self) -> FloatArray:
         """(H, G) posterior probabilities of the tracked vehicles over the grid."""

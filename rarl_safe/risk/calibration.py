@@ -37,8 +37,13 @@ PROB_FLOOR = 1e-6
 ALPHA_GRID: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
+def _floored(p: FloatArray) -> FloatArray:
+    """``p`` clipped to [PROB_FLOOR, 1 - PROB_FLOOR] (min/max: cheaper than np.clip)."""
+    return np.minimum(np.maximum(p, PROB_FLOOR), 1.0 - PROB_FLOOR)
+
+
 def clipped_logit(p: FloatArray) -> FloatArray:
-    q = np.clip(p, PROB_FLOOR, 1.0 - PROB_FLOOR)
+    q = _floored(np.asarray(p, dtype=float))
     return np.asarray(np.log(q) - np.log1p(-q))
 
 
@@ -52,11 +57,19 @@ def calibrate(est: ModelEstimate, scale: float, bias: float) -> ModelEstimate:
     map of r is the map of r's quantile), variance by the delta method at the mean."""
     if scale == 1.0 and bias == 0.0:
         return est
-    mean = apply_map(est.mean, scale, bias)
-    q = np.clip(est.mean, PROB_FLOOR, 1.0 - PROB_FLOOR)
-    slope = scale * mean * (1.0 - mean) / (q * (1.0 - q))
+    q = np.empty((2, est.mean.shape[0]))  # mean and upper quantile mapped together
+    q[0], q[1] = est.mean, est.upper_quantile
+    q = _floored(q)
+    mapped = scale * (np.log(q) - np.log1p(-q))
+    mapped += bias
+    mapped *= 0.5
+    np.tanh(mapped, out=mapped)
+    mapped += 1.0
+    mapped *= 0.5
+    mean, q_mean = mapped[0], q[0]
+    slope = scale * mean * (1.0 - mean) / (q_mean * (1.0 - q_mean))
     return ModelEstimate(mean=mean, variance=est.variance * slope**2,
-                         upper_quantile=apply_map(est.upper_quantile, scale, bias))
+                         upper_quantile=mapped[1])
 
 
 def fit_map(p: FloatArray, y: FloatArray) -> tuple[float, float]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from statistics import NormalDist
@@ -75,23 +76,48 @@ def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
                         members=dict(members), shield_statistic=cfg.shield_statistic)
 
 
+def combine_weighted(ids: tuple[str, ...], members: Sequence[ModelEstimate | None],
+                     weights: FloatArray, cfg: EnsembleConfig) -> RiskEstimate:
+    """:func:`combine` with the normalised ``weights`` given and the three members in
+    :data:`MODEL_NAMES` order (None = not run: weight 0): one stacked pass, the same sums in
+    the same order. ``members`` of the result holds the members that ran."""
+    n = len(ids)
+    stacked = np.zeros((len(MODEL_NAMES), 3, n))
+    for k, est in enumerate(members):
+        if est is not None:
+            stacked[k, 0], stacked[k, 2] = est.mean, est.upper_quantile
+            np.multiply(est.mean, est.mean, out=stacked[k, 1])
+            stacked[k, 1] += est.variance  # variance + mean^2
+    stacked *= weights[:, None, None]
+    total = stacked[0] + stacked[1]
+    total += stacked[2]
+    mean = np.minimum(np.maximum(total[0], 0.0), 1.0)
+    var = np.maximum(total[1] - mean * mean, 0.0)
+    upper = np.minimum(np.maximum(total[2], 0.0), 1.0)
+    ran = {name: est for name, est in zip(MODEL_NAMES, members, strict=True) if est is not None}
+    return RiskEstimate(ids=ids, mean=mean, variance=var, upper_quantile=upper, members=ran,
+                        shield_statistic=cfg.shield_statistic)
+
+
 def check_features(ids: Sequence[str], features: FloatArray,
-                   names: Sequence[str]) -> FloatArray:
+                   names: Sequence[str], ids_checked: bool = False) -> FloatArray:
     """Validate an (N, F) feature array; ``ValueError`` names the entry, vehicle and feature."""
     arr = np.asarray(features, dtype=float)
     if arr.ndim != 2 or arr.shape != (len(ids), len(names)):
         raise ValueError(f"features must have shape ({len(ids)}, {len(names)}) = (vehicles, "
                          f"features), got {arr.shape}")
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i, j = (int(k) for k in np.argwhere(bad)[0])
-        raise ValueError(f"features[{i}, {j}] = {arr[i, j]} (vehicle '{ids[i]}', feature "
-                         f"'{names[j]}') must be finite")
-    seen: dict[str, int] = {}
-    for i, vid in enumerate(ids):
-        if vid in seen:
-            raise ValueError(f"ids[{i}] = '{vid}' repeats ids[{seen[vid]}]")
-        seen[vid] = i
+    if not math.isfinite(float(np.add.reduce(arr, axis=None))):  # else: all entries finite
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            i, j = (int(k) for k in np.argwhere(bad)[0])
+            raise ValueError(f"features[{i}, {j}] = {arr[i, j]} (vehicle '{ids[i]}', feature "
+                             f"'{names[j]}') must be finite")
+    if not ids_checked and len(set(ids)) != len(ids):
+        seen: dict[str, int] = {}
+        for i, vid in enumerate(ids):
+            if vid in seen:
+                raise ValueError(f"ids[{i}] = '{vid}' repeats ids[{seen[vid]}]")
+            seen[vid] = i
     return arr
 
 

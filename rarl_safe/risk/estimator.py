@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -11,11 +10,11 @@ from numpy.typing import NDArray
 from rarl_safe.risk.calibration import calibrate
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import (
-    MODEL_NAMES,
     ModelEstimate,
     RiskEstimate,
     check_features,
-    combine,
+    combine_weighted,
+    normal_quantile,
 )
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
 from rarl_safe.risk.kalman import KalmanRisk
@@ -47,35 +46,42 @@ class RiskEstimator:
         self.particle = ParticleFilter(self.cfg.particle, params.base_rate, quantile, rng,
                                        params.particle_evidence_weight)
         self.kalman = KalmanRisk(self.cfg.kalman, params, quantile)
+        # per-parameter constants of every step (params and cfg are frozen)
+        ens = self.cfg.ensemble
+        chosen = ens.weights if ens.weights is not None else params.ensemble_weights
+        weights = np.asarray(chosen, dtype=float)
+        self._run = [ens.update_unweighted_members or w > 0.0 for w in weights]
+        self._weights = weights / weights.sum()
+        self._maps = [(float(a), float(b)) for a, b in params.member_calibration]
+        self._feature_mean, self._feature_std = params.feature_mean, params.feature_std
+        self._midpoint = 0.5 * (params.class_means[0] + params.class_means[1])
+        self._lda_direction = params.lda_direction
+        self._llr_scale, self._llr_bias = params.llr_scale, params.llr_bias
+        self._z_quantile = normal_quantile(quantile)
 
     def update(self, scene: RiskScene) -> RiskEstimate:
         """Extract this step's features from ``scene`` and update every vehicle's posterior."""
         checked = check_scene(scene)
-        return self.update_features(checked.ids, self.extractor.extract(checked))
+        return self._update(checked.ids, self.extractor.extract(checked), ids_checked=True)
 
     def update_features(self, ids: Sequence[str], features: FloatArray) -> RiskEstimate:
         """Update from precomputed (N, F) raw features of the vehicles ``ids``."""
-        raw = check_features(ids, features, FEATURE_NAMES)
-        standardised = self.params.standardise(raw)
-        quantile = self.cfg.ensemble.quantile
-        ens = self.cfg.ensemble
-        weights = np.asarray(ens.weights if ens.weights is not None
-                             else self.params.ensemble_weights, dtype=float)
-        run = [ens.update_unweighted_members or w > 0.0 for w in weights]
-        maps = self.params.member_calibration
-        members: dict[str, ModelEstimate] = {}
+        return self._update(tuple(ids), features, ids_checked=False)
+
+    def _update(self, ids: tuple[str, ...], features: FloatArray,
+                ids_checked: bool) -> RiskEstimate:
+        raw = check_features(ids, features, FEATURE_NAMES, ids_checked)
+        standardised = (raw - self._feature_mean) / self._feature_std
+        run, maps = self._run, self._maps
+        members: list[ModelEstimate | None] = [None, None, None]
         if run[0]:
-            members["particle"] = self.particle.update(
-                ids, self.params.log_likelihood_ratio(standardised))
+            llr = self._llr_scale * ((standardised - self._midpoint) @ self._lda_direction)
+            members[0] = self.particle.update(ids, llr + self._llr_bias)
         if run[1]:
-            members["kalman"] = self.kalman.update(ids, standardised)
+            members[1] = self.kalman.update(ids, standardised)
         if run[2]:
-            members["logistic"] = logistic_estimate(self.params, standardised, quantile)
-        members = {name: calibrate(est, float(maps[MODEL_NAMES.index(name), 0]),
-                                   float(maps[MODEL_NAMES.index(name), 1]))
-                   for name, est in members.items()}
-        zero = np.zeros(len(ids))
-        skipped = ModelEstimate(mean=zero, variance=zero, upper_quantile=zero)
-        full = {name: members.get(name, skipped) for name in MODEL_NAMES}
-        out = combine(ids, full, ens, self.params.ensemble_weights)
-        return replace(out, members=members)
+            members[2] = logistic_estimate(self.params, standardised, self.cfg.ensemble.quantile,
+                                           self._z_quantile)
+        members = [None if est is None else calibrate(est, *maps[k])
+                   for k, est in enumerate(members)]
+        return combine_weighted(ids, members, self._weights, self.cfg.ensemble)

@@ -2,6 +2,14 @@
 
 Every feature is finite and bounded: a vehicle without a leader, with an opening gap or at
 standstill gets the benign end of each range (no risk), never inf or NaN.
+
+Speed: at the scene sizes of a rollout (tens of vehicles) the cost is the number of numpy
+calls, so the per-relation features are computed on one stacked (M, 4) array (the minimum
+features negated, so that one ``maximum.at`` reduces all four), per-config constants are
+computed once, and the neighbourhood features share one distance matrix. Above
+:data:`DENSE_MAX` vehicles the neighbours come from a sorted grid (``neighbours.py``,
+O(N log N)) instead of the dense (N, N) matrices. ``tests/risk/test_fast_path.py`` checks the
+result against the previous implementation.
 """
 
 from __future__ import annotations
@@ -11,12 +19,13 @@ from numpy.typing import NDArray
 
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig, FeatureConfig
+from rarl_safe.risk.neighbours import DENSE_MAX, dense_neighbourhood, sparse_neighbourhood
 from rarl_safe.risk.scene import CheckedScene, RiskScene, check_scene
-from rarl_safe.shield.barrier import barrier_m
 from rarl_safe.shield.config import ShieldConfig
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 FEATURE_NAMES: tuple[str, ...] = (
     "inverse_ttc_per_s",
@@ -29,149 +38,85 @@ FEATURE_NAMES: tuple[str, ...] = (
     "neighbour_aggressiveness",
 )
 N_FEATURES = len(FEATURE_NAMES)
+_LEAD_COLUMNS = np.array([0, 1, 2, 5])
+"""Columns of inverse TTC, headway, DRAC and barrier in :data:`FEATURE_NAMES`."""
+_LEAD_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
+"""Headway and barrier are minima: reduced as maxima of their negatives."""
+
+__all__ = ["DENSE_MAX", "FEATURE_NAMES", "N_FEATURES", "FeatureExtractor", "LeaderConstants"]
 
 
-def leader_features(scene: CheckedScene, cfg: FeatureConfig,
-                    shield_cfg: ShieldConfig) -> FloatArray:
+class LeaderConstants:
+    """Per-config constants of the per-relation features (computed once)."""
+
+    def __init__(self, cfg: FeatureConfig, shield_cfg: ShieldConfig) -> None:
+        r_ref = cfg.barrier_reference_risk
+        self.standstill_gap_m = float(shield_cfg.risk.standstill_gap(r_ref))
+        self.response_time_s = float(shield_cfg.risk.response_time(r_ref))
+        self.two_brake = 2.0 * shield_cfg.brake_mps2
+        self.two_leader_brake = 2.0 * shield_cfg.leader_brake
+        inf = np.inf
+        hw_cap, b_cap = cfg.time_headway_cap_s, cfg.barrier_cap_m
+        self.initial = np.array([0.0, -hw_cap, 0.0, -b_cap])
+        self.upper = np.array([cfg.inverse_ttc_cap_per_s, inf, cfg.drac_cap_mps2, b_cap])
+        self.lower = np.array([-inf, -hw_cap, -inf, -b_cap])
+
+
+def leader_features(scene: CheckedScene, cfg: FeatureConfig, consts: LeaderConstants,
+                    diff: FloatArray) -> FloatArray:
     """(N, 4): inverse TTC, time headway, DRAC and barrier, worst over each vehicle's leaders.
 
-    Per relation with closing speed ``dv = v_f - v_l`` and gap ``g`` (floored at
-    ``min_gap_m``): ``1/TTC = max(dv, 0) / g``, ``THW = g / v_f``, ``DRAC = max(dv, 0)^2 /
-    (2 g)``, ``h = barrier_m(g, v_f, v_l, r_ref)``. A vehicle takes the maximum inverse TTC and
-    DRAC and the minimum headway and barrier over its relations.
+    Per relation with closing speed ``dv = v_f - v_l`` (``diff``, 0 for an obstacle's speed)
+    and gap ``g`` (floored at ``min_gap_m``): ``1/TTC = max(dv, 0) / g``, ``THW = g / v_f``,
+    ``DRAC = max(dv, 0)^2 / (2 g)``, ``h = barrier_m(g, v_f, v_l, r_ref)`` (the shield's
+    barrier, with its risk-scheduled constants evaluated once). A vehicle takes the maximum
+    inverse TTC and DRAC and the minimum headway and barrier over its relations.
     """
-    n = scene.n
-    inv_ttc = np.zeros(n)
-    headway = np.full(n, cfg.time_headway_cap_s)
-    drac = np.zeros(n)
-    barrier = np.full(n, cfg.barrier_cap_m)
     pairs, gap = scene.pairs, scene.gap_m
     if not cfg.include_virtual_obstacles:
         keep = pairs[:, 1] >= 0
-        pairs, gap = pairs[keep], gap[keep]
-    if pairs.shape[0] == 0:
-        return np.stack([inv_ttc, headway, drac, barrier], axis=1)
-    follower, leader = pairs[:, 0], pairs[:, 1]
-    v_f = scene.speed_mps[follower]
-    v_l = np.where(leader >= 0, scene.speed_mps[np.maximum(leader, 0)], 0.0)
-    closing = np.maximum(v_f - v_l, 0.0)  # an opening gap is no collision course: 0, not < 0
-    floored = np.maximum(gap, cfg.min_gap_m)
-    moving = v_f > 0.0
-    pair_headway = np.where(moving, gap / np.where(moving, v_f, 1.0), cfg.time_headway_cap_s)
-    h = barrier_m(gap, v_f, v_l, cfg.barrier_reference_risk, shield_cfg)
-    np.maximum.at(inv_ttc, follower, np.minimum(closing / floored, cfg.inverse_ttc_cap_per_s))
-    np.minimum.at(headway, follower, np.minimum(pair_headway, cfg.time_headway_cap_s))
-    np.maximum.at(drac, follower, np.minimum(closing**2 / (2.0 * floored), cfg.drac_cap_mps2))
-    np.minimum.at(barrier, follower, np.clip(h, -cfg.barrier_cap_m, cfg.barrier_cap_m))
-    return np.stack([inv_ttc, headway, drac, barrier], axis=1)
+        pairs, gap, diff = pairs[keep], gap[keep], diff[keep]
+    out = np.empty((scene.n, 4))
+    out[:] = consts.initial
+    m = pairs.shape[0]
+    if m:
+        follower, leader = pairs[:, 0], pairs[:, 1]
+        v_f = scene.speed_mps[follower]
+        v_l = scene.speed_ext[leader]  # leader -1 reads the trailing 0 (a standing obstacle)
+        rel = np.empty((m, 4))
+        closing = np.maximum(diff, 0.0)  # an opening gap is no collision course: 0, not < 0
+        floored = np.maximum(gap, cfg.min_gap_m)
+        np.divide(closing, floored, out=rel[:, 0])
+        np.divide(closing * closing, 2.0 * floored, out=rel[:, 2])
+        headway = np.full(m, -cfg.time_headway_cap_s)
+        np.divide(-gap, v_f, out=headway, where=v_f > 0.0)  # at standstill: the cap
+        rel[:, 1] = headway
+        braking = v_f * v_f / consts.two_brake - v_l * v_l / consts.two_leader_brake
+        required = (consts.standstill_gap_m + consts.response_time_s * v_f
+                    + np.maximum(braking, 0.0))
+        np.subtract(required, gap, out=rel[:, 3])  # -barrier
+        np.minimum(rel, consts.upper, out=rel)
+        np.maximum(rel, consts.lower, out=rel)
+        np.maximum.at(out, follower, rel)
+    out *= _LEAD_SIGN
+    return out
 
 
-def neighbourhood(scene: CheckedScene, cfg: FeatureConfig) -> tuple[BoolArray, FloatArray]:
-    """(N, N) mask of the other vehicles within the neighbourhood radius, and distances [m]."""
-    delta = scene.xy_m[:, None, :] - scene.xy_m[None, :, :]
-    dist = np.sqrt((delta**2).sum(axis=2))
-    near = dist <= cfg.neighbourhood_radius_m
-    np.fill_diagonal(near, False)
-    return near, dist
-
-
-def density_and_speed_var(scene: CheckedScene, near: BoolArray,
-                          cfg: FeatureConfig) -> tuple[FloatArray, FloatArray]:
-    """Local density [veh/km/lane] and the speed variance of the neighbourhood [m^2/s^2].
-
-    Density counts the other vehicles within the radius, per km of the window ``2 R`` and per
-    lane occupied in it (the distinct lane indices of the vehicle and its neighbours). The
-    speed variance is over the vehicle and its neighbours (0 when alone).
-    """
-    n = scene.n
-    count = near.sum(axis=1)
-    lanes_hot = np.zeros((n, int(scene.lane_index.max(initial=0)) + 1), dtype=bool)
-    lanes_hot[np.arange(n), scene.lane_index] = True
-    lanes_seen = ((near.astype(np.int64) @ lanes_hot.astype(np.int64)) > 0) | lanes_hot
-    lanes = lanes_seen.sum(axis=1)
-    window_km = 2.0 * cfg.neighbourhood_radius_m / 1000.0
-    density = count / window_km / lanes
-    group = near.astype(float)
-    np.fill_diagonal(group, 1.0)
-    size = group.sum(axis=1)
-    mean = group @ scene.speed_mps / size
-    var = np.maximum(group @ scene.speed_mps**2 / size - mean**2, 0.0)
-    return density, var
-
-
-def occluded_share(scene: CheckedScene, near: BoolArray, dist: FloatArray,
-                   cfg: FeatureConfig) -> FloatArray:
-    """Share of a vehicle's neighbours it cannot perceive (0 without neighbours).
-
-    A neighbour ``k`` is unobserved if it is beyond ``sensor_range_m`` or hidden: some other
-    vehicle ``j`` closer to the observer covers its bearing, i.e. the bearings differ by less
-    than ``atan(half_width / d_j)`` (occluders are discs of the configured half-width).
-    """
-    n = scene.n
-    share = np.zeros(n)
-    if n <= DENSE_OCCLUSION_MAX:
-        return _occluded_share_dense(scene, near, dist, cfg)
-    rows, cols = np.nonzero(near)
-    if rows.size == 0:
-        return share
-    count = near.sum(axis=1)
-    width = int(count.max())
-    start = np.concatenate([[0], np.cumsum(count)[:-1]])
-    slot = np.arange(rows.size) - start[rows]
-    nb = np.zeros((n, width), dtype=np.int64)
-    valid = np.zeros((n, width), dtype=bool)
-    nb[rows, slot] = cols
-    valid[rows, slot] = True
-    d = np.where(valid, dist[np.arange(n)[:, None], nb], np.inf)
-    delta = scene.xy_m[nb] - scene.xy_m[:, None, :]
-    bearing = np.arctan2(delta[..., 1], delta[..., 0])
-    half_angle = np.arctan2(cfg.vehicle_half_width_m, np.where(valid, d, 1.0))
-    # sep[i, k, j]: bearing difference of neighbour k and candidate occluder j, wrapped to [0, pi]
-    sep = np.abs((bearing[:, :, None] - bearing[:, None, :] + np.pi) % (2.0 * np.pi) - np.pi)
-    hidden = (valid[:, None, :] & (d[:, None, :] < d[:, :, None])
-              & (sep < half_angle[:, None, :])).any(axis=2)
-    unobserved = valid & (hidden | (d > cfg.sensor_range_m))
-    has = count > 0
-    share[has] = unobserved.sum(axis=1)[has] / count[has]
-    return share
-
-
-DENSE_OCCLUSION_MAX = 48
-"""Up to this many vehicles, occlusion is computed on dense (N, N, N) arrays (fewer numpy calls
-than packing each vehicle's neighbours; the same result)."""
-
-
-def _occluded_share_dense(scene: CheckedScene, near: BoolArray, dist: FloatArray,
-                          cfg: FeatureConfig) -> FloatArray:
-    """Dense form of :func:`occluded_share`: k is hidden from i by a closer j when the angle
-    between the unit vectors i->k and i->j is below ``atan(w / d_ij)``, i.e. when their dot
-    product exceeds ``cos atan(w / d_ij) = d_ij / sqrt(d_ij^2 + w^2)``."""
-    delta = scene.xy_m[None, :, :] - scene.xy_m[:, None, :]  # [i, k]: from i to k
-    unit = delta / np.maximum(dist, 1e-9)[:, :, None]
-    cosine = unit @ unit.transpose(0, 2, 1)  # [i, k, j]
-    cos_half = dist / np.sqrt(dist * dist + cfg.vehicle_half_width_m**2)
-    hidden = (near[:, None, :] & (dist[:, None, :] < dist[:, :, None])
-              & (cosine > cos_half[:, None, :])).any(axis=2)
-    unobserved = near & (hidden | (dist > cfg.sensor_range_m))
-    return np.asarray(unobserved.sum(axis=1) / np.maximum(near.sum(axis=1), 1))
-
-
-def closest_vehicle_leader(scene: CheckedScene) -> tuple[FloatArray, FloatArray, BoolArray]:
+def closest_vehicle_leader(scene: CheckedScene, diff: FloatArray,
+                           ) -> tuple[FloatArray, FloatArray, BoolArray]:
     """Per vehicle: gap [m] and closing speed [m/s] to its closest vehicle leader, and whether
     it has one (stationary obstacles are not what a human's car-following reacts to)."""
-    n = scene.n
-    gap = np.full(n, np.inf)
     pairs = scene.pairs
     veh = pairs[:, 1] >= 0
-    np.minimum.at(gap, pairs[veh, 0], scene.gap_m[veh])
-    has = np.isfinite(gap)
-    closing = np.zeros(n)
-    if veh.any():
-        follower, leader, g = pairs[veh, 0], pairs[veh, 1], scene.gap_m[veh]
-        closest = g == gap[follower]
-        closing[follower[closest]] = (scene.speed_mps[follower[closest]]
-                                      - scene.speed_mps[leader[closest]])
-    return np.where(has, gap, 0.0), closing, has
+    follower, g, d = pairs[veh, 0], scene.gap_m[veh], diff[veh]
+    gap = np.full(scene.n, np.inf)
+    np.minimum.at(gap, follower, g)
+    has = gap < np.inf
+    closing = np.zeros(scene.n)
+    closest = g == gap[follower]
+    closing[follower[closest]] = d[closest]
+    gap[~has] = 0.0
+    return gap, closing, has
 
 
 class FeatureExtractor:
@@ -183,6 +128,18 @@ class FeatureExtractor:
         self.cfg = cfg or FeatureConfig()
         self.shield_cfg = shield_cfg or ShieldConfig()
         self.tracker = AggressivenessTracker(aggressiveness or AggressivenessConfig())
+        self.leader_constants = LeaderConstants(self.cfg, self.shield_cfg)
+        self._humans_key: tuple[tuple[str, ...], bytes] = ((), b"")
+        self._humans: tuple[IntArray, tuple[str, ...]] = (np.zeros(0, dtype=np.int64), ())
+
+    def _human_rows(self, scene: CheckedScene) -> tuple[IntArray, tuple[str, ...]]:
+        """Rows and ids of the human vehicles (cached while ids and flags are unchanged)."""
+        key = (scene.ids, scene.controlled.tobytes())
+        if key != self._humans_key:
+            rows = np.flatnonzero(~scene.controlled)
+            self._humans_key = key
+            self._humans = (rows, tuple(scene.ids[i] for i in rows.tolist()))
+        return self._humans
 
     def extract(self, scene: RiskScene | CheckedScene) -> FloatArray:
         """(N, F) features of this step, in the order of :data:`FEATURE_NAMES`.
@@ -191,18 +148,18 @@ class FeatureExtractor:
         """
         checked = scene if isinstance(scene, CheckedScene) else check_scene(scene)
         n = checked.n
-        lead = leader_features(checked, self.cfg, self.shield_cfg)
-        near, dist = neighbourhood(checked, self.cfg)
-        density, speed_var = density_and_speed_var(checked, near, self.cfg)
-        hidden = occluded_share(checked, near, dist, self.cfg)
-        human = ~checked.controlled
-        gap, closing, has_leader = closest_vehicle_leader(checked)
+        pairs = checked.pairs
+        diff = checked.speed_mps[pairs[:, 0]] - checked.speed_ext[pairs[:, 1]]
+        out = np.empty((n, N_FEATURES))
+        out[:, _LEAD_COLUMNS] = leader_features(checked, self.cfg, self.leader_constants, diff)
+        gap, closing, has_leader = closest_vehicle_leader(checked, diff)
+        human_idx, human_ids = self._human_rows(checked)
         score = np.zeros(n)
-        human_idx = np.flatnonzero(human)
         score[human_idx] = self.tracker.update(
-            [checked.ids[i] for i in human_idx], checked.speed_mps[human_idx],
-            checked.accel_mps2[human_idx], closing[human_idx], gap[human_idx],
-            has_leader[human_idx])
-        aggressive = np.where(near & human[None, :], score[None, :], 0.0).max(axis=1, initial=0.0)
-        return np.stack([lead[:, 0], lead[:, 1], lead[:, 2], density, speed_var, lead[:, 3],
-                         hidden, aggressive], axis=1)
+            human_ids, checked.speed_mps[human_idx], checked.accel_mps2[human_idx],
+            closing[human_idx], gap[human_idx], has_leader[human_idx])
+        if n <= DENSE_MAX:
+            dense_neighbourhood(checked, self.cfg, score, out)
+        else:
+            sparse_neighbourhood(checked, self.cfg, score, out)
+        return out

@@ -50,16 +50,21 @@ class KalmanRisk:
 
     def update(self, ids: Sequence[str], standardised: FloatArray) -> ModelEstimate:
         """One step for the (N, F) standardised features of the vehicles ``ids``."""
-        kept_new, kept_old, fresh = realign(self.ids, ids)
-        risk = np.empty(len(ids))
-        var = np.empty(len(ids))
-        risk[kept_new], var[kept_new] = self.risk[kept_old], self.var[kept_old]
-        risk[fresh], var[fresh] = self.base_rate, self.cfg.initial_var
+        if ids is self.ids or tuple(ids) == self.ids:  # same vehicles: no realignment
+            risk, var = self.risk, self.var
+        else:
+            kept_new, kept_old, fresh = realign(self.ids, ids)
+            risk = np.empty(len(ids))
+            var = np.empty(len(ids))
+            risk[kept_new], var[kept_new] = self.risk[kept_old], self.var[kept_old]
+            risk[fresh], var[fresh] = self.base_rate, self.cfg.initial_var
         prior = risk + self.cfg.mean_reversion * (self.base_rate - risk)
         prior_var = var + self.cfg.process_var
         post_var = 1.0 / (1.0 / prior_var + self.information)
         innovation = standardised - self.offset - prior[:, None] * self.slope
-        post = np.clip(prior + post_var * (innovation @ self.weighted_slope), 0.0, 1.0)
+        post = prior + post_var * (innovation @ self.weighted_slope)
+        np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
         self.ids, self.risk, self.var = tuple(ids), post, post_var
-        upper = np.clip(post + self.z_quantile * np.sqrt(post_var), 0.0, 1.0)
+        upper = post + self.z_quantile * np.sqrt(post_var)
+        np.minimum(np.maximum(upper, 0.0, out=upper), 1.0, out=upper)
         return ModelEstimate(mean=post.copy(), variance=post_var.copy(), upper_quantile=upper)

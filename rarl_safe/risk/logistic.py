@@ -19,7 +19,10 @@ FloatArray = NDArray[np.float64]
 
 def with_intercept(x: FloatArray) -> FloatArray:
     """(N, F + 1) design matrix with a leading column of ones."""
-    return np.concatenate([np.ones((x.shape[0], 1)), x], axis=1)
+    design = np.empty((x.shape[0], x.shape[1] + 1))
+    design[:, 0] = 1.0
+    design[:, 1:] = x
+    return design
 
 
 def fit_logistic(design: FloatArray, labels: FloatArray, l2: float = 1e-3,
@@ -70,11 +73,19 @@ def logistic_logit(params: RiskParams, standardised: FloatArray) -> tuple[FloatA
 
 
 def logistic_estimate(params: RiskParams, standardised: FloatArray,
-                      quantile: float) -> ModelEstimate:
-    """The calibrated logistic model's risk per vehicle (memoryless: no per-vehicle state)."""
+                      quantile: float, z_quantile: float | None = None) -> ModelEstimate:
+    """The calibrated logistic model's risk per vehicle (memoryless: no per-vehicle state);
+    ``z_quantile``, when given, is ``normal_quantile(quantile)`` computed once by the caller."""
     logit, var = logistic_logit(params, standardised)
-    mean = 0.5 * (1.0 + np.tanh(0.5 * logit))
-    spread = np.sqrt(var)
-    upper = 0.5 * (1.0 + np.tanh(0.5 * (logit + normal_quantile(quantile) * spread)))
+    z_q = normal_quantile(quantile) if z_quantile is None else z_quantile
+    both = np.empty((2, logit.shape[0]))  # mean and upper quantile through one sigmoid
+    both[0] = logit
+    np.multiply(z_q, np.sqrt(var), out=both[1])
+    both[1] += logit
+    both *= 0.5
+    np.tanh(both, out=both)
+    both += 1.0
+    both *= 0.5
+    mean, upper = both[0], both[1]
     return ModelEstimate(mean=mean, variance=(mean * (1.0 - mean)) ** 2 * var,
                          upper_quantile=np.maximum(upper, mean))

@@ -88,6 +88,8 @@ class ParticleFilter:
         """(N,) effective sample size of each vehicle after the last update, before resampling."""
         self.resampled = np.zeros(0, dtype=bool)
         """(N,) which vehicles were resampled in the last update."""
+        self._slot_uniform = self._uniform_slot(k)
+        self._ess_uniform = self._uniform_ess(k)
 
     def _draw_prior(self, rows: int) -> FloatArray:
         z = self.prior_logit + self.prior_logit_std * self.rng.standard_normal(
@@ -108,36 +110,60 @@ class ParticleFilter:
     def update(self, ids: Sequence[str], log_lr: FloatArray) -> ModelEstimate:
         """One step: realign to ``ids``, predict, weight by ``log_lr`` (N,), estimate, resample."""
         cfg = self.cfg
-        if tuple(ids) != self.ids:
+        if ids is not self.ids and tuple(ids) != self.ids:
             self._realign(ids)
         n, k = self.logit.shape
         noise = self.rng.standard_normal((n, k))
-        theta = cfg.mean_reversion
-        z = (1.0 - theta) * self.logit + (theta * self.prior_logit) + cfg.walk_std * noise
-        np.clip(z, -cfg.logit_bound, cfg.logit_bound, out=z)
-        bound = cfg.log_likelihood_ratio_bound
-        lr = np.clip(np.asarray(log_lr, dtype=float), -bound, bound)[:, None]
-        # Tempered weights; log-weights are renormalised by their row maximum, so the best
-        # particle has weight 1 before normalisation and a row can never lose all its mass.
-        lost = ~(self.weight > 0.0).any(axis=1)
-        if lost.any():  # a row whose weights were all lost restarts from uniform weights
-            self.weight[lost] = 1.0 / k
-        with np.errstate(divide="ignore"):  # an underflowed weight stays 0
-            log_w = np.log(self.weight) + self.evidence_weight * mixture_log_likelihood(
-                sigmoid(z), lr)
-        log_w -= log_w.max(axis=1, keepdims=True)
-        w = np.exp(log_w)
-        w /= w.sum(axis=1, keepdims=True)
+        theta, bound = cfg.mean_reversion, cfg.logit_bound
+        z = (1.0 - theta) * self.logit
+        z += theta * self.prior_logit
+        noise *= cfg.walk_std
+        z += noise
+        np.minimum(np.maximum(z, -bound, out=z), bound, out=z)
+        lr_bound = cfg.log_likelihood_ratio_bound
+        lr_flat = np.minimum(np.maximum(np.asarray(log_lr, dtype=float), -lr_bound), lr_bound)
+        lr = lr_flat[:, None]
+        inv_k = 1.0 / k
+        if (self.evidence_weight == 0.0 and math.isfinite(float(lr_flat.sum()))
+                and not np.count_nonzero(self.weight != inv_k)):
+            # alpha = 0 with uniform weights: the weights stay exactly 1/k (log, max, exp and
+            # normalisation give 1/k back), so only the summary is computed
+            w = self.weight
+            estimate = uniform_summary(z + lr, w, self._slot_uniform)
+            self.ess = np.full(n, self._ess_uniform)
+        else:
+            # Tempered weights; log-weights are renormalised by their row maximum, so the best
+            # particle has weight 1 before normalisation and a row can never lose all its mass.
+            lost = ~(self.weight > 0.0).any(axis=1)
+            if np.count_nonzero(lost):  # a row whose weights were all lost restarts uniform
+                self.weight[lost] = inv_k
+            with np.errstate(divide="ignore"):  # an underflowed weight stays 0
+                log_w = np.log(self.weight) + self.evidence_weight * mixture_log_likelihood(
+                    sigmoid(z), lr)
+            log_w -= log_w.max(axis=1, keepdims=True)
+            w = np.exp(log_w)
+            w /= w.sum(axis=1, keepdims=True)
+            estimate = weighted_summary(z + lr, w, self.quantile)
+            self.ess = 1.0 / (w * w).sum(axis=1)
         self.logit, self.weight = z, w
-        estimate = weighted_summary(z + lr, w, self.quantile)
-        self.ess = 1.0 / (w * w).sum(axis=1)
         self.resampled = self.ess < cfg.ess_fraction * k
-        if self.resampled.any():
+        if np.count_nonzero(self.resampled):
             rows = np.flatnonzero(self.resampled)
             keep = systematic_resample(w[rows], self.rng)
             self.logit[rows] = np.take_along_axis(z[rows], keep, axis=1)
-            self.weight[rows] = 1.0 / k
+            self.weight[rows] = inv_k
         return estimate
+
+    def _uniform_slot(self, k: int) -> int:
+        """The sorted slot of the upper quantile under uniform weights (as in
+        :func:`weighted_summary`: the first slot whose cumulative weight reaches the level)."""
+        cumulative = np.cumsum(np.full((1, k), 1.0 / k), axis=1)
+        return int(min(int((cumulative < self.quantile).sum()), k - 1))
+
+    def _uniform_ess(self, k: int) -> float:
+        """``1 / sum w^2`` of a row of uniform weights, summed as the (N, K) rows are."""
+        w = np.full((2, k), 1.0 / k)
+        return float((1.0 / (w * w).sum(axis=1))[0])
 
     def latent_estimate(self) -> ModelEstimate:
         """Posterior mean, variance and upper quantile of the latent risk ``r`` per vehicle."""
@@ -156,6 +182,18 @@ def weighted_summary(logit: FloatArray, weight: FloatArray, quantile: float) -> 
     cumulative = np.cumsum(weight[rows[:, None], order], axis=1)
     slot = np.minimum((cumulative < quantile).sum(axis=1), k - 1)
     upper = risk[rows, order[rows, slot]]
+    return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
+
+
+def uniform_summary(logit: FloatArray, weight: FloatArray, slot: int) -> ModelEstimate:
+    """:func:`weighted_summary` for rows of equal weights: the quantile is the ``slot``-th
+    smallest logit of each row, whatever the order (no argsort, no cumulative sum)."""
+    risk = sigmoid(logit)
+    weighted = weight * risk
+    mean = weighted.sum(axis=1)
+    weighted *= risk
+    var = np.maximum(weighted.sum(axis=1) - mean * mean, 0.0)
+    upper = sigmoid(np.sort(logit, axis=1)[:, slot])
     return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
 
 

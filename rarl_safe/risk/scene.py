@@ -7,8 +7,10 @@ properties so that a dataclass with plain (mutable) fields of the same names sat
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -82,6 +84,14 @@ class CheckedScene:
         """N, the number of vehicles."""
         return len(self.ids)
 
+    @cached_property
+    def speed_ext(self) -> FloatArray:
+        """(N + 1,) speeds with a trailing 0: indexing it with a leader -1 gives an obstacle's
+        speed."""
+        ext = np.zeros(len(self.ids) + 1)
+        ext[:-1] = self.speed_mps
+        return ext
+
 
 def _finite(name: str, values: FloatArray, ids: Sequence[str] | None = None,
             non_negative: bool = False) -> None:
@@ -102,15 +112,22 @@ def _shaped(name: str, values: NDArray[Any], shape: tuple[int, ...]) -> None:
         raise ValueError(f"scene.{name} must have shape {shape}, got {values.shape}")
 
 
+def _all_finite(*arrays: NDArray[Any]) -> bool:
+    """Cheap pre-check: a finite total means every entry is finite (an overflowing total only
+    sends the caller to the element-wise check)."""
+    return math.isfinite(sum(float(np.add.reduce(a, axis=None)) for a in arrays))
+
+
 def check_scene(scene: RiskScene) -> CheckedScene:
     """Validate a scene; ``ValueError`` names the field and the first bad index."""
     ids = tuple(str(v) for v in scene.ids)
     n = len(ids)
-    seen: dict[str, int] = {}
-    for i, vid in enumerate(ids):
-        if vid in seen:
-            raise ValueError(f"scene.ids[{i}] = '{vid}' repeats scene.ids[{seen[vid]}]")
-        seen[vid] = i
+    if len(set(ids)) != n:
+        seen: dict[str, int] = {}
+        for i, vid in enumerate(ids):
+            if vid in seen:
+                raise ValueError(f"scene.ids[{i}] = '{vid}' repeats scene.ids[{seen[vid]}]")
+            seen[vid] = i
     speed = np.asarray(scene.speed_mps, dtype=float)
     accel = np.asarray(scene.accel_mps2, dtype=float)
     lane = np.asarray(scene.lane_index)
@@ -120,10 +137,11 @@ def check_scene(scene: RiskScene) -> CheckedScene:
                              ("lane_index", lane, (n,)), ("xy_m", xy, (n, 2)),
                              ("controlled", controlled, (n,))):
         _shaped(name, arr, shape)
-    _finite("speed_mps", speed, ids, non_negative=True)
-    _finite("accel_mps2", accel, ids)
-    _finite("xy_m", xy, ids)
-    if lane.size and (not np.issubdtype(lane.dtype, np.integer) or (lane < 0).any()):
+    if n and not (_all_finite(speed, accel, xy) and float(speed.min()) >= 0.0):
+        _finite("speed_mps", speed, ids, non_negative=True)
+        _finite("accel_mps2", accel, ids)
+        _finite("xy_m", xy, ids)
+    if lane.size and (not np.issubdtype(lane.dtype, np.integer) or int(lane.min()) < 0):
         raise ValueError("scene.lane_index must hold integers >= 0")
     pairs = np.asarray(scene.pairs)
     if pairs.size == 0:
@@ -134,15 +152,19 @@ def check_scene(scene: RiskScene) -> CheckedScene:
                          f"got {pairs.dtype} {pairs.shape}")
     pairs = pairs.astype(np.int64)
     m = pairs.shape[0]
-    bad = (pairs[:, 0] < 0) | (pairs[:, 0] >= n) | (pairs[:, 1] < -1) | (pairs[:, 1] >= n)
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"scene.pairs[{k}] = {pairs[k].tolist()} is out of range for "
-                         f"{n} vehicles (leader -1 = obstacle)")
+    if m:
+        low, high = pairs.min(axis=0), pairs.max(axis=0)
+        if low[0] < 0 or low[1] < -1 or high[0] >= n or high[1] >= n:
+            bad = ((pairs[:, 0] < 0) | (pairs[:, 0] >= n) | (pairs[:, 1] < -1)
+                   | (pairs[:, 1] >= n))
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"scene.pairs[{k}] = {pairs[k].tolist()} is out of range for "
+                             f"{n} vehicles (leader -1 = obstacle)")
     gap = np.asarray(scene.gap_m, dtype=float).reshape(-1) if m == 0 else np.asarray(
         scene.gap_m, dtype=float)
     _shaped("gap_m", gap, (m,))
-    _finite("gap_m", gap, non_negative=True)
+    if m and not (_all_finite(gap) and float(gap.min()) >= 0.0):
+        _finite("gap_m", gap, non_negative=True)
     return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel,
                         lane_index=lane.astype(np.int64), xy_m=xy,
                         controlled=controlled.astype(bool), pairs=pairs, gap_m=gap)

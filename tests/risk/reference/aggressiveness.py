@@ -1,0 +1,115 @@
+"""Online Bayesian estimate of each human driver's IDM parameters, from its accelerations.
+
+Each human vehicle (by id) carries a posterior over a grid of IDM parameters
+``(T, a_max, v0)`` (desired time headway, maximum acceleration, desired speed; ``b`` and
+``s0`` fixed). The acceleration SUMO reports at step t was decided from the state at step
+t - 1, so it is compared with the IDM prediction from the *previous* state of the same
+vehicle:
+
+    log p_t(theta) = (1 - f) log p_{t-1}(theta) - (a_t - IDM(x_{t-1}; theta))^2 / (2 sigma^2)
+
+normalised over the grid. ``f`` (forgetting) keeps tracking a changing driver. The
+aggressiveness score is the posterior mean of ``(a_max normalised + (1 - T normalised)) / 2``
+in [0, 1]: 1 = hardest accelerating, shortest headway on the grid; a new driver scores the
+prior mean, 0.5 on a symmetric grid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.risk.config import AggressivenessConfig
+from tests.risk.reference.tracking import realign
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Harder braking than this is never predicted [m/s^2] (SUMO's default emergencyDecel).
+EMERGENCY_DECEL_MPS2 = 9.0
+
+
+def _normalised(values: FloatArray) -> FloatArray:
+    return (values - values.min()) / (values.max() - values.min())
+
+
+class AggressivenessTracker:
+    """Grid posteriors over IDM parameters, one per human vehicle id."""
+
+    def __init__(self, cfg: AggressivenessConfig) -> None:
+        self.cfg = cfg
+        headway, accel, speed = np.meshgrid(
+            np.asarray(cfg.time_headway_grid_s), np.asarray(cfg.max_accel_grid_mps2),
+            np.asarray(cfg.desired_speed_grid_mps), indexing="ij")
+        self.grid_headway_s = headway.ravel()
+        self.grid_max_accel_mps2 = accel.ravel()
+        self.grid_desired_speed_mps = speed.ravel()
+        self.grid_score = 0.5 * (_normalised(self.grid_max_accel_mps2)
+                                 + 1.0 - _normalised(self.grid_headway_s))
+        size = self.grid_score.size
+        self.ids: tuple[str, ...] = ()
+        self.log_posterior = np.zeros((0, size))
+        # The previous step's state of each tracked vehicle: what its reported accel answered.
+        self._prev_speed_mps = np.zeros(0)
+        self._prev_closing_mps = np.zeros(0)
+        self._prev_gap_m = np.zeros(0)
+        self._prev_has_leader = np.zeros(0, dtype=bool)
+
+    def predicted_accel_mps2(self, speed_mps: FloatArray, closing_mps: FloatArray,
+                             gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
+        """(H, G) IDM acceleration of H vehicles under each of the G grid parameters."""
+        cfg = self.cfg
+        v = speed_mps[:, None]
+        a_max = self.grid_max_accel_mps2[None, :]
+        free = 1.0 - (v / self.grid_desired_speed_mps[None, :]) ** 4
+        brake = v * closing_mps[:, None] / (2.0 * np.sqrt(a_max * cfg.comfortable_decel_mps2))
+        desired_gap = cfg.standstill_gap_m + np.maximum(
+            0.0, v * self.grid_headway_s[None, :] + brake)
+        interaction = (desired_gap / np.maximum(gap_m, 0.1)[:, None]) ** 2
+        accel = a_max * (free - np.where(has_leader[:, None], interaction, 0.0))
+        return np.maximum(accel, -EMERGENCY_DECEL_MPS2)
+
+    def update(self, ids: Sequence[str], speed_mps: FloatArray, accel_mps2: FloatArray,
+               closing_mps: FloatArray, gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
+        """Absorb one step of H human vehicles; return their (H,) aggressiveness scores.
+
+        ``closing_mps`` = own speed - leader speed and ``gap_m`` describe the vehicle's closest
+        vehicle leader where ``has_leader`` (ignored elsewhere).
+        """
+        kept_new, kept_old, fresh = realign(self.ids, ids)
+        size = self.grid_score.size
+        log_post = np.empty((len(ids), size))
+        log_post[fresh] = -np.log(size)
+        if kept_new.size:
+            pred = self.predicted_accel_mps2(
+                self._prev_speed_mps[kept_old], self._prev_closing_mps[kept_old],
+                self._prev_gap_m[kept_old], self._prev_has_leader[kept_old])
+            resid = (accel_mps2[kept_new, None] - pred) / self.cfg.accel_noise_mps2
+            updated = (1.0 - self.cfg.forgetting) * self.log_posterior[kept_old] - 0.5 * resid**2
+            updated -= updated.max(axis=1, keepdims=True)
+            updated -= np.log(np.exp(updated).sum(axis=1, keepdims=True))
+            log_post[kept_new] = updated
+        self.ids = tuple(ids)
+        self.log_posterior = log_post
+        self._prev_speed_mps = np.array(speed_mps, dtype=float)
+        self._prev_closing_mps = np.where(has_leader, closing_mps, 0.0)
+        self._prev_gap_m = np.where(has_leader, gap_m, 1.0)
+        self._prev_has_leader = np.array(has_leader, dtype=bool)
+        return self.scores()
+
+    def posterior(self) -> FloatArray:
+        """(H, G) posterior probabilities of the tracked vehicles over the grid."""
+        return np.exp(self.log_posterior)
+
+    def scores(self) -> FloatArray:
+        """(H,) posterior mean aggressiveness of the tracked vehicles, in [0, 1]."""
+        return np.asarray(self.posterior() @ self.grid_score, dtype=float)
+
+    def mean_parameters(self) -> dict[str, FloatArray]:
+        """(H,) posterior means of T [s], a_max [m/s^2] and v0 [m/s] of the tracked vehicles."""
+        post = self.posterior()
+        return {"time_headway_s": post @ self.grid_headway_s,
+                "max_accel_mps2": post @ self.grid_max_accel_mps2,
+                "desired_speed_mps": post @ self.grid_desired_speed_mps}

@@ -1,0 +1,100 @@
+"""Posterior summaries per vehicle, the ensemble, and validation of feature input."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from statistics import NormalDist
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.risk.config import STATISTICS, EnsembleConfig
+
+FloatArray = NDArray[np.float64]
+
+MODEL_NAMES: tuple[str, ...] = ("particle", "kalman", "logistic")
+
+
+@dataclass(frozen=True)
+class ModelEstimate:
+    """One model's posterior over each vehicle's risk in [0, 1]."""
+
+    mean: FloatArray
+    """(N,) posterior mean."""
+    variance: FloatArray
+    """(N,) posterior variance."""
+    upper_quantile: FloatArray
+    """(N,) upper quantile at the configured level."""
+
+
+@dataclass(frozen=True)
+class RiskEstimate:
+    """The ensemble's posterior per vehicle, and each member's, aligned with ``ids``."""
+
+    ids: tuple[str, ...]
+    mean: FloatArray
+    """(N,) ensemble posterior mean."""
+    variance: FloatArray
+    """(N,) variance of the ensemble mixture."""
+    upper_quantile: FloatArray
+    """(N,) weighted average of the members' upper quantiles."""
+    members: dict[str, ModelEstimate] = field(default_factory=dict)
+    """The member models' estimates by name (:data:`MODEL_NAMES`)."""
+    shield_statistic: str = "upper_quantile"
+    """Which statistic :meth:`for_shield` returns."""
+
+    def statistic(self, name: str) -> FloatArray:
+        """(N,) "mean" or "upper_quantile"."""
+        if name not in STATISTICS:
+            raise ValueError(f"unknown statistic {name!r}; choose one of {STATISTICS}")
+        return np.asarray(getattr(self, name))
+
+    def for_shield(self) -> FloatArray:
+        """(N,) the risk the shield should take (``EnsembleConfig.shield_statistic``)."""
+        return self.statistic(self.shield_statistic)
+
+
+def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
+            cfg: EnsembleConfig, fitted_weights: FloatArray | None = None) -> RiskEstimate:
+    """Average the members with ``cfg.weights`` (or, when None, ``fitted_weights``, else
+    equal weights): the mean and variance of their mixture, and the weighted average of their
+    quantiles (a mixture's own quantile would need every member's CDF; averaging quantiles is
+    the usual cheap bound-respecting substitute)."""
+    chosen = cfg.weights if cfg.weights is not None else fitted_weights
+    weights = np.asarray(chosen if chosen is not None else np.ones(3), dtype=float)
+    weights = weights / weights.sum()
+    mean = sum(w * members[m].mean for w, m in zip(weights, MODEL_NAMES, strict=True))
+    second = sum(w * (members[m].variance + members[m].mean ** 2)
+                 for w, m in zip(weights, MODEL_NAMES, strict=True))
+    upper = sum(w * members[m].upper_quantile for w, m in zip(weights, MODEL_NAMES, strict=True))
+    mean_arr = np.clip(np.asarray(mean, dtype=float), 0.0, 1.0)
+    var_arr = np.maximum(np.asarray(second, dtype=float) - mean_arr**2, 0.0)
+    return RiskEstimate(ids=tuple(ids), mean=mean_arr, variance=var_arr,
+                        upper_quantile=np.clip(np.asarray(upper, dtype=float), 0.0, 1.0),
+                        members=dict(members), shield_statistic=cfg.shield_statistic)
+
+
+def check_features(ids: Sequence[str], features: FloatArray,
+                   names: Sequence[str]) -> FloatArray:
+    """Validate an (N, F) feature array; ``ValueError`` names the entry, vehicle and feature."""
+    arr = np.asarray(features, dtype=float)
+    if arr.ndim != 2 or arr.shape != (len(ids), len(names)):
+        raise ValueError(f"features must have shape ({len(ids)}, {len(names)}) = (vehicles, "
+                         f"features), got {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i, j = (int(k) for k in np.argwhere(bad)[0])
+        raise ValueError(f"features[{i}, {j}] = {arr[i, j]} (vehicle '{ids[i]}', feature "
+                         f"'{names[j]}') must be finite")
+    seen: dict[str, int] = {}
+    for i, vid in enumerate(ids):
+        if vid in seen:
+            raise ValueError(f"ids[{i}] = '{vid}' repeats ids[{seen[vid]}]")
+        seen[vid] = i
+    return arr
+
+
+def normal_quantile(level: float) -> float:
+    """Standard normal quantile (stdlib, so importing needs no scipy)."""
+    return NormalDist().inv_cdf(level)

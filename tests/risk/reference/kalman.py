@@ -1,0 +1,65 @@
+"""Kalman-style linear update of each vehicle's risk (seed eq. 4), keyed by vehicle id.
+
+Measurement model on the standardised features: ``X_t = c + H r + v``, ``v ~ N(0, R / alpha)``
+(``alpha``, the evidence weight, is fitted on whole sequences: consecutive steps are not
+independent measurements), where ``c`` and ``c + H`` are the class means of label 0 and
+label 1 and ``R`` is the pooled within-class covariance: under the mixture model of the
+particle filter ``E[X | r] = c + H r`` exactly, so this is its linear-Gaussian
+approximation. With a scalar state the gain is
+
+    P^- = P + Q,   P = 1 / (1 / P^- + alpha H^T R^-1 H),   K_t = alpha P R^-1 H (a row),
+    r_t = r^- + K_t (X_t - c - H r^-),    r^- = r_{t-1} + theta (base_rate - r_{t-1}).
+
+The estimate is clipped to [0, 1]; its upper quantile is the Gaussian one, clipped too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.risk.config import KalmanConfig
+from rarl_safe.risk.params import RiskParams
+from tests.risk.reference.estimate import ModelEstimate, normal_quantile
+from tests.risk.reference.tracking import realign
+
+FloatArray = NDArray[np.float64]
+
+
+class KalmanRisk:
+    """Scalar Kalman filters of the risk, one per vehicle id."""
+
+    def __init__(self, cfg: KalmanConfig, params: RiskParams, quantile: float,
+                 evidence_weight: float | None = None) -> None:
+        self.cfg = cfg
+        alpha = params.kalman_evidence_weight if evidence_weight is None else evidence_weight
+        if not (np.isfinite(alpha) and alpha >= 0.0):
+            raise ValueError(f"evidence_weight must be finite and >= 0, got {alpha}")
+        self.base_rate = params.base_rate
+        self.offset = params.class_means[0]
+        self.slope = params.class_means[1] - params.class_means[0]
+        # R / alpha: one step's measurement is worth alpha independent ones
+        self.weighted_slope = alpha * np.linalg.solve(params.pooled_covariance, self.slope)
+        self.information = float(self.slope @ self.weighted_slope)
+        self.z_quantile = normal_quantile(quantile)
+        self.ids: tuple[str, ...] = ()
+        self.risk = np.zeros(0)
+        self.var = np.zeros(0)
+
+    def update(self, ids: Sequence[str], standardised: FloatArray) -> ModelEstimate:
+        """One step for the (N, F) standardised features of the vehicles ``ids``."""
+        kept_new, kept_old, fresh = realign(self.ids, ids)
+        risk = np.empty(len(ids))
+        var = np.empty(len(ids))
+        risk[kept_new], var[kept_new] = self.risk[kept_old], self.var[kept_old]
+        risk[fresh], var[fresh] = self.base_rate, self.cfg.initial_var
+        prior = risk + self.cfg.mean_reversion * (self.base_rate - risk)
+        prior_var = var + self.cfg.process_var
+        post_var = 1.0 / (1.0 / prior_var + self.information)
+        innovation = standardised - self.offset - prior[:, None] * self.slope
+        post = np.clip(prior + post_var * (innovation @ self.weighted_slope), 0.0, 1.0)
+        self.ids, self.risk, self.var = tuple(ids), post, post_var
+        upper = np.clip(post + self.z_quantile * np.sqrt(post_var), 0.0, 1.0)
+        return ModelEstimate(mean=post.copy(), variance=post_var.copy(), upper_quantile=upper)

@@ -1,0 +1,148 @@
+"""What the risk features read from a scene: arrays, described by a Protocol.
+
+The SUMO bridge's ``scenarios.sumo.scene.Scene`` satisfies :class:`RiskScene` as it is, and so
+does any small dataclass a test builds; nothing here imports SUMO. The members are read-only
+properties so that a dataclass with plain (mutable) fields of the same names satisfies it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+@runtime_checkable
+class RiskScene(Protocol):
+    """N vehicles and M follower/leader relations (the shield's convention)."""
+
+    @property
+    def ids(self) -> Sequence[str]:
+        """(N,) unique vehicle ids; per-vehicle filter state follows them between steps."""
+        ...
+
+    @property
+    def speed_mps(self) -> NDArray[Any]:
+        """(N,) speed [m/s], >= 0."""
+        ...
+
+    @property
+    def accel_mps2(self) -> NDArray[Any]:
+        """(N,) acceleration over the last step [m/s^2] (evidence of human aggressiveness)."""
+        ...
+
+    @property
+    def lane_index(self) -> NDArray[Any]:
+        """(N,) lane index on the vehicle's road, >= 0 (0 = rightmost)."""
+        ...
+
+    @property
+    def xy_m(self) -> NDArray[Any]:
+        """(N, 2) position of the front bumper [m]."""
+        ...
+
+    @property
+    def controlled(self) -> NDArray[Any]:
+        """(N,) whether the vehicle is an AV; the others are humans."""
+        ...
+
+    @property
+    def pairs(self) -> NDArray[Any]:
+        """(M, 2) [follower, leader] indices; leader -1 = stationary obstacle."""
+        ...
+
+    @property
+    def gap_m(self) -> NDArray[Any]:
+        """(M,) bumper-to-bumper gap of each relation [m], >= 0."""
+        ...
+
+
+@dataclass(frozen=True)
+class CheckedScene:
+    """The arrays of a :class:`RiskScene` after validation, with fixed dtypes."""
+
+    ids: tuple[str, ...]
+    speed_mps: FloatArray
+    accel_mps2: FloatArray
+    lane_index: IntArray
+    xy_m: FloatArray
+    controlled: BoolArray
+    pairs: IntArray
+    gap_m: FloatArray
+
+    @property
+    def n(self) -> int:
+        """N, the number of vehicles."""
+        return len(self.ids)
+
+
+def _finite(name: str, values: FloatArray, ids: Sequence[str] | None = None,
+            non_negative: bool = False) -> None:
+    bad = ~np.isfinite(values)
+    if non_negative:
+        bad |= values < 0.0
+    if bad.any():
+        where = np.argwhere(bad)[0]
+        index = ", ".join(str(int(i)) for i in where)
+        who = f" (vehicle '{ids[int(where[0])]}')" if ids is not None else ""
+        need = "finite and >= 0" if non_negative else "finite"
+        raise ValueError(f"scene.{name}[{index}] = {float(values[tuple(where)])}{who} "
+                         f"must be {need}")
+
+
+def _shaped(name: str, values: NDArray[Any], shape: tuple[int, ...]) -> None:
+    if values.shape != shape:
+        raise ValueError(f"scene.{name} must have shape {shape}, got {values.shape}")
+
+
+def check_scene(scene: RiskScene) -> CheckedScene:
+    """Validate a scene; ``ValueError`` names the field and the first bad index."""
+    ids = tuple(str(v) for v in scene.ids)
+    n = len(ids)
+    seen: dict[str, int] = {}
+    for i, vid in enumerate(ids):
+        if vid in seen:
+            raise ValueError(f"scene.ids[{i}] = '{vid}' repeats scene.ids[{seen[vid]}]")
+        seen[vid] = i
+    speed = np.asarray(scene.speed_mps, dtype=float)
+    accel = np.asarray(scene.accel_mps2, dtype=float)
+    lane = np.asarray(scene.lane_index)
+    xy = np.asarray(scene.xy_m, dtype=float)
+    controlled = np.asarray(scene.controlled)
+    for name, arr, shape in (("speed_mps", speed, (n,)), ("accel_mps2", accel, (n,)),
+                             ("lane_index", lane, (n,)), ("xy_m", xy, (n, 2)),
+                             ("controlled", controlled, (n,))):
+        _shaped(name, arr, shape)
+    _finite("speed_mps", speed, ids, non_negative=True)
+    _finite("accel_mps2", accel, ids)
+    _finite("xy_m", xy, ids)
+    if lane.size and (not np.issubdtype(lane.dtype, np.integer) or (lane < 0).any()):
+        raise ValueError("scene.lane_index must hold integers >= 0")
+    pairs = np.asarray(scene.pairs)
+    if pairs.size == 0:
+        pairs = pairs.reshape(0, 2)
+    if pairs.ndim != 2 or pairs.shape[1] != 2 or (
+            pairs.size and not np.issubdtype(pairs.dtype, np.integer)):
+        raise ValueError(f"scene.pairs must be an integer array of shape (M, 2), "
+                         f"got {pairs.dtype} {pairs.shape}")
+    pairs = pairs.astype(np.int64)
+    m = pairs.shape[0]
+    bad = (pairs[:, 0] < 0) | (pairs[:, 0] >= n) | (pairs[:, 1] < -1) | (pairs[:, 1] >= n)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"scene.pairs[{k}] = {pairs[k].tolist()} is out of range for "
+                         f"{n} vehicles (leader -1 = obstacle)")
+    gap = np.asarray(scene.gap_m, dtype=float).reshape(-1) if m == 0 else np.asarray(
+        scene.gap_m, dtype=float)
+    _shaped("gap_m", gap, (m,))
+    _finite("gap_m", gap, non_negative=True)
+    return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel,
+                        lane_index=lane.astype(np.int64), xy_m=xy,
+                        controlled=controlled.astype(bool), pairs=pairs, gap_m=gap)
