@@ -1,0 +1,148 @@
+"""The SUMO bridge's per-step scene as the shield's :class:`~rarl_safe.shield.Scene`.
+
+``scenarios`` never imports ``rarl_safe``; this module is the one place that knows both.
+Everything is array work on the bridge's arrays (docs/shield_sumo.md):
+
+* speeds, controlled mask, vehicle ids, and the longitudinal relations ``pairs`` / ``gap_m``
+  (vehicle leaders and the bridge's stationary obstacles, leader ``-1``: red/yellow lights,
+  pedestrians on crossings, the bridge's own conflict-yield points, lane ends, keep-clear
+  stop lines) are passed through unchanged;
+* ``LateralRelations`` from ``lat_pairs`` / ``lat_side`` / ``lat_role`` / ``lat_gap_m``, with
+  ``allowed`` = the adjacent lane exists on the edge, is open to cars (not a sidewalk), and the
+  vehicle is not on an internal junction lane (SUMO's non-sublane model changes lanes only on
+  normal edges);
+* ``ConflictRelations`` from the bridge's junction conflicts. The bridge gives each front's
+  distance to the conflict *point* and whether the ego yields; the zone is approximated as
+  ``[point - AT_POINT_M, point + AT_POINT_M]`` along each path (the bridge's "covers the point"
+  band), so ``entry = dist - AT_POINT_M`` and ``exit = dist + length + AT_POINT_M`` (the rear
+  has left the band). Priority is the bridge's yield decision: the foe has it where
+  ``conflict_ego_yields``, else the ego; between two controlled vehicles whose two decisions
+  disagree, first come, first served (``FIRST_COME``). The bridge's own yield obstacles stay
+  in ``pairs``, so the shield's conflict rule can only add stops (e.g. a priority ego facing a
+  committed human that will not yield).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.shield import FIRST_COME, ConflictRelations, LateralRelations, Scene
+from scenarios.sumo.junctions import AT_POINT_M
+from scenarios.sumo.lanes import scene_lanes
+from scenarios.sumo.scene import Scene as BridgeScene
+
+BoolArray = NDArray[np.bool_]
+
+
+@lru_cache(maxsize=8)
+def closed_lanes(net_file: Path | str) -> frozenset[str]:
+    """Lane ids of a net file that passenger cars may not use (sidewalks, bike lanes)."""
+    closed = set()
+    for lane in ET.parse(net_file).getroot().iter("lane"):
+        allow, disallow = lane.get("allow"), lane.get("disallow", "")
+        if (allow is not None and "passenger" not in allow.split()) or (
+            "passenger" in disallow.split()
+        ):
+            closed.add(lane.get("id", ""))
+    return frozenset(closed)
+
+
+class SceneAdapter:
+    """Converts bridge scenes of one network into shield scenes (call once per step).
+
+    ``net_file``: the network (``World.spec.net_file``), read once for lane permissions;
+    without it every lane counts as open to cars. ``conflicts=False`` leaves junction
+    conflicts entirely to the bridge's yield obstacles in ``pairs``.
+    """
+
+    def __init__(self, net_file: Path | str | None = None, *, conflicts: bool = True) -> None:
+        self.closed = closed_lanes(str(net_file)) if net_file is not None else frozenset()
+        self.conflicts = conflicts
+        self._sides: dict[str, tuple[bool, bool]] = {}  # lane id -> (right open, left open)
+
+    def __call__(self, scene: BridgeScene) -> Scene:
+        return Scene(
+            speed_mps=scene.speed_mps,
+            controlled=scene.controlled,
+            pairs=scene.pairs,
+            gap_m=scene.gap_m,
+            vehicle_ids=scene.ids,
+            lateral=self.lateral(scene),
+            conflicts=self.conflict_relations(scene) if self.conflicts else None,
+        )
+
+    def _lane_sides(self, lane: str, n_lanes: int) -> tuple[bool, bool]:
+        got = self._sides.get(lane)
+        if got is None:
+            road, _, idx = lane.rpartition("_")
+            k = int(idx) if idx.isdigit() else 0
+            inside = lane.startswith(":") or not idx.isdigit()
+            right = not inside and k > 0 and f"{road}_{k - 1}" not in self.closed
+            left = not inside and k + 1 < n_lanes and f"{road}_{k + 1}" not in self.closed
+            got = self._sides[lane] = (right, left)
+        return got
+
+    def allowed(self, scene: BridgeScene) -> BoolArray:
+        """(N, 2) lane changes (right, left) the road allows each controlled vehicle."""
+        n = scene.n
+        out = np.zeros((n, 2), dtype=bool)
+        ctrl = scene.controlled_idx
+        if ctrl.size == 0:
+            return out
+        got = scene_lanes(scene)
+        if got is not None:
+            n_lanes = got[0].n_lanes[got[1][ctrl]].tolist()
+        else:  # a scene built by hand: trust the lane index only on the left
+            n_lanes = [int(scene.lane_index[i]) + 2 for i in ctrl.tolist()]
+        lanes = scene.lane_ids
+        sides = [self._lane_sides(lanes[i], k) for i, k in zip(ctrl.tolist(), n_lanes, strict=True)]
+        out[ctrl] = np.array(sides, dtype=bool).reshape(-1, 2)
+        return out
+
+    def lateral(self, scene: BridgeScene) -> LateralRelations:
+        """Target-lane leaders and followers, and the allowed lane changes."""
+        return LateralRelations(
+            scene.lat_pairs,
+            scene.lat_side,
+            scene.lat_role,
+            scene.lat_gap_m,
+            self.allowed(scene),
+        )
+
+    @staticmethod
+    def conflict_relations(scene: BridgeScene) -> ConflictRelations:
+        """The bridge's junction conflicts as zones with entry, exit and priority."""
+        pairs = np.asarray(scene.conflicts, dtype=np.int64).reshape(-1, 2)
+        if pairs.shape[0] == 0:
+            return ConflictRelations(pairs, np.zeros((0, 2)), np.zeros((0, 2)), [])
+        dist = np.stack([scene.conflict_ego_dist_m, scene.conflict_foe_dist_m], axis=1)
+        entry = dist - AT_POINT_M
+        exit_ = dist + scene.length_m[pairs] + AT_POINT_M
+        yields = np.asarray(scene.conflict_ego_yields, dtype=bool)
+        priority = np.where(yields, 1, 0)
+        # Two controlled vehicles appear twice, (a, b) and (b, a), each with the bridge's
+        # decision for its ego. Where the two agree (exactly one yields) that is the priority;
+        # where they do not (neither yields, or both) the shield assigns first come, first
+        # served: two opposite priorities would stop both (a deadlock inside the junction).
+        n = max(scene.n, 1)
+        key = pairs[:, 0] * n + pairs[:, 1]
+        rkey = pairs[:, 1] * n + pairs[:, 0]
+        order = np.argsort(key, kind="stable")
+        at = np.minimum(np.searchsorted(key[order], rkey), key.size - 1)
+        has_rev = key[order][at] == rkey
+        agree = yields != yields[order[at]]
+        priority = np.where(has_rev & ~agree, FIRST_COME, priority)
+        keep = ~has_rev | (pairs[:, 0] < pairs[:, 1])
+        return ConflictRelations(pairs[keep], entry[keep], exit_[keep], priority[keep])
+
+
+def to_shield_scene(
+    scene: BridgeScene, net_file: Path | str | None = None, *, conflicts: bool = True
+) -> Scene:
+    """One-off conversion (a loop should keep one :class:`SceneAdapter`, which caches)."""
+    return SceneAdapter(net_file, conflicts=conflicts)(scene)
