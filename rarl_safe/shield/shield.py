@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,6 +17,9 @@ from rarl_safe.shield.lane_change import admit_lane_changes
 from rarl_safe.shield.result import ShieldResult
 from rarl_safe.shield.scene import Scene
 from solvers import QPSolver, Solution
+
+if TYPE_CHECKING:  # the predictive shield imports this module, and casadi lazily
+    from rarl_safe.shield.mpc import MPCConfig, PredictiveShield
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -38,9 +41,24 @@ class Shield:
         config: ShieldConfig | None = None,
         backend: str = "osqp",
         solver_settings: dict[str, Any] | None = None,
+        mode: str = "one_step",
+        mpc: MPCConfig | None = None,
     ) -> None:
+        """``mode="mpc"`` filters through the predictive shield (casadi, docs/shield_mpc.md)
+        configured by ``mpc``; the default is the one-step CBF-QP."""
+        if mode not in ("one_step", "mpc"):
+            raise ValueError(f"Shield mode must be 'one_step' or 'mpc', got {mode!r}")
         self.config = config if config is not None else ShieldConfig()
         self.backend = backend
+        self.mode = mode
+        self._predictive: PredictiveShield | None = None
+        if mode == "mpc":
+            from rarl_safe.shield.mpc import MPCConfig as _MPCConfig
+            from rarl_safe.shield.mpc import PredictiveShield as _PredictiveShield
+
+            self._predictive = _PredictiveShield(
+                self.config, mpc or _MPCConfig(), backend, solver_settings
+            )
         # The shield checks (and if need be repairs) every answer against the exact rows
         # itself, at check_tol_mps2; the solver's own acceptance test only has to reject
         # answers too far off to repair.
@@ -81,6 +99,10 @@ class Shield:
         admitted against ``scene.lateral`` (docs/shield.md); the relations an admitted
         change creates are appended to the scene before the accelerations are solved.
         """
+        if self._predictive is not None:
+            return self._predictive.filter(
+                scene, accel_mps2=accel_mps2, risk=risk, weight=weight, lane_change=lane_change
+            )
         start = time.perf_counter()
         cfg = self.config
         n = scene.n_vehicles
