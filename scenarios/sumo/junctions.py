@@ -5,6 +5,14 @@ one it will take: first entry of ``vehicle.getNextLinks``) and ``d0``, the dista
 bumper to the start of that path (negative once inside). With the precomputed offsets of
 :mod:`scenarios.sumo.netinfo`, distances to crossings and conflict points are plain sums.
 
+A conflict is kept while the ego's front has not passed the point and the foe's rear is not
+past it by more than ``clearance``: a car is not a point, and one that crosses another path at
+an angle covers it until its rear is ``(w_ego + w_foe) / 2 / sin(angle)`` beyond the centreline
+crossing (``angle`` between the two paths' directions at the point, widths from SUMO), at least
+``AT_POINT_M`` and at most ``CLEAR_MAX_M`` (near-parallel merges, where the sine vanishes;
+after a merge the leader relation takes over). (Issue: a left turner whose rear had just
+passed the point still blocked a straight path at 200.1 s, intersection, seed 3.)
+
 A controlled vehicle *yields* at a conflict (and gets a leader -1 obstacle ``CONFLICT_MARGIN_M``
 before the point). A vehicle *covers* the point when its front is less than ``AT_POINT_M``
 before it (and its rear not past it).
@@ -50,6 +58,40 @@ EGO_ACCEL = 2.0
 PED_WINDOW_M = 4.0
 STOPPED_MPS = 0.5
 KEEP_CLEAR_GAP_M = 3.0
+CLEAR_MAX_M = 6.0  # cap of the foe's clearance past the point (near-parallel paths)
+
+
+def _direction(shape: np.ndarray, s: float, half: float = 1.0) -> np.ndarray:
+    """Unit direction of polyline ``shape`` around offset ``s`` (chord over +-``half`` m)."""
+    seg = np.linalg.norm(np.diff(shape, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    lo, hi = max(s - half, 0.0), min(s + half, float(cum[-1]))
+    d = np.array([np.interp(hi, cum, shape[:, 0]) - np.interp(lo, cum, shape[:, 0]),
+                  np.interp(hi, cum, shape[:, 1]) - np.interp(lo, cum, shape[:, 1])])
+    norm = float(np.linalg.norm(d))
+    return d / norm if norm > 1e-9 else d
+
+
+def conflict_sines(net: NetInfo) -> np.ndarray:
+    """(P, P) |sin| of the angle between the two paths at each conflict point (NaN: none)."""
+    n = len(net.path_ids)
+    out = np.full((n, n), np.nan)
+    a_idx, b_idx = np.nonzero(~np.isnan(net.conf_s_ego))
+    for a, b in zip(a_idx.tolist(), b_idx.tolist(), strict=True):
+        da = _direction(net.path_shape[net.path_ids[a]], float(net.conf_s_ego[a, b]))
+        db = _direction(net.path_shape[net.path_ids[b]], float(net.conf_s_foe[a, b]))
+        out[a, b] = abs(float(da[0] * db[1] - da[1] * db[0]))
+    return out
+
+
+def conflict_clearance(half_widths: np.ndarray, sin_angle: np.ndarray) -> np.ndarray:
+    """How far the foe's rear must be past the conflict point before the conflict ends:
+    ``half_widths`` (half the sum of both vehicles' widths) over the sine of the crossing
+    angle, clipped to [``AT_POINT_M``, ``CLEAR_MAX_M``]."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        raw = half_widths / np.abs(sin_angle)
+    return np.clip(np.nan_to_num(raw, nan=CLEAR_MAX_M, posinf=CLEAR_MAX_M), AT_POINT_M,
+                   CLEAR_MAX_M)
 
 
 def _arrival_s(dist: np.ndarray, v: np.ndarray, a: float) -> np.ndarray:
@@ -66,18 +108,33 @@ class NextLinks:
     the route. The priority of a signalised link changes with its light, so after the first
     answer it is read from the light's current state (uppercase: priority, as SUMO's
     ``MSLink::havePriority``), one ``getRedYellowGreenState`` per light per step; an
-    unsignalised link keeps its state."""
+    unsignalised link keeps its state. It also holds the crossing angles of the network's
+    conflicts (:func:`conflict_sines`, once) and each vehicle's width (asked once)."""
 
     def __init__(self, sumo: Any, net: NetInfo) -> None:
         self.sumo, self.net = sumo, net
         self._cache: dict[str, tuple[str, int, bool, str]] = {}  # vid -> lane, code, prio, via
         self._tls: dict[str, str] = {}
+        self._width: dict[str, float] = {}
+        self.conf_sin = conflict_sines(net)
 
     def new_step(self) -> None:
         self._tls.clear()
 
     def forget(self, vid: str) -> None:
         self._cache.pop(vid, None)
+        self._width.pop(vid, None)
+
+    def widths(self, ids: list[str], idx: np.ndarray) -> np.ndarray:
+        """Widths (m) of vehicles ``ids[idx]``; SUMO is asked once per vehicle."""
+        out = np.empty(len(idx))
+        for k, i in enumerate(idx.tolist()):
+            vid = ids[i]
+            w = self._width.get(vid)
+            if w is None:
+                w = self._width[vid] = float(self.sumo.vehicle.getWidth(vid))
+            out[k] = w
+        return out
 
     def get(self, vid: str, lane: str) -> tuple[int, bool]:
         """(path code or -1, priority) of the vehicle's next link."""
@@ -172,7 +229,13 @@ def junction_rows(
     # crossing / merging conflicts
     de = d0[ego][:, None] + net.conf_s_ego[ce, cf]
     df = d0[foe][None, :] + net.conf_s_foe[ce, cf]
-    valid = ~np.isnan(de) & ~same & (de >= 0.0) & (df + length[foe][None, :] >= 0.0)
+    # the foe covers the point until its rear is past it by the width-and-angle clearance
+    width = np.zeros(n)
+    width[foe] = next_links.widths(ids, foe)
+    half = 0.5 * (width[ego][:, None] + width[foe][None, :])
+    clearance = conflict_clearance(half, next_links.conf_sin[ce, cf])
+    valid = (~np.isnan(de) & ~same & (de >= 0.0)
+             & (df + length[foe][None, :] + clearance >= 0.0))
     a, b = np.nonzero(valid)
     if a.size == 0:
         return empty

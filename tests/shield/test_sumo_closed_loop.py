@@ -70,21 +70,7 @@ def test_adapter_matches_the_bridge_scene() -> None:
         assert seen_conflicts and seen_lateral
 
 
-SLOW = [
-    pytest.param(
-        sid,
-        seed,
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="bridge drops the conflict once the foe's rear passes the centreline crossing "
-            "point (zero-width point model): AV S2C.15 hits waiting left-turner N2C.14 at 200.1 s",
-        ),
-    )
-    if (sid, seed) == ("intersection-v0", 3)
-    else (sid, seed)
-    for sid in FAMILIES
-    for seed in range(4)
-]
+SLOW = [(sid, seed) for sid in FAMILIES for seed in range(4)]
 
 
 @pytest.mark.slow
