@@ -8,6 +8,9 @@ see the same scenes, seeds and proposals; one seeded generator drives every lead
 Closed-loop metrics (per shield, averaged over seeds): mean intervention |a - proposal| of
 the followers, mean follower speed, distance covered by the last follower, throughput as the
 flow q = 3600 v / spacing [veh/h] at the followers' mean speed and mean spacing, minimum gap.
+"mpc" is the default predictive shield (``invariant_horizon``: h_k >= 0 over the horizon, first
+action gated on h(x_1) >= 0); "mpc_decay" the old formulation (per-step decay, first action on
+the one-step rows).
 
 Usage: python benchmarks/shield_mpc.py [--steps 600] [--seeds 3] [--latency-steps 30]
 """
@@ -122,6 +125,7 @@ def main() -> None:
             "plan_dt_s": mpc_cfg.plan_dt_s,
             "horizon_s": CFG.dt_s + mpc_cfg.plan_dt_s * (mpc_cfg.horizon_steps - 1),
             "later_weight": mpc_cfg.later_weight,
+            "invariant_horizon": mpc_cfg.invariant_horizon,
             "cpus": os.cpu_count(),
         },
         "latency": {},
@@ -146,7 +150,12 @@ def main() -> None:
         "flow_veh_per_h",
         "min_gap_m",
     )
-    for name, make in (("one_step", lambda: Shield(CFG)), ("mpc", lambda: PredictiveShield(CFG))):
+    makers: tuple[tuple[str, Any], ...] = (
+        ("one_step", lambda: Shield(CFG)),
+        ("mpc", lambda: PredictiveShield(CFG, mpc_cfg)),
+        ("mpc_decay", lambda: PredictiveShield(CFG, MPCConfig(invariant_horizon=False))),
+    )
+    for name, make in makers:
         runs = [
             run(make(), 1, seed, args.steps, gap=15.0 + 5.0 * seed) for seed in range(args.seeds)
         ]

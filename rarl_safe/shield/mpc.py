@@ -4,9 +4,13 @@
 Decision variables are every controlled vehicle's acceleration over ``H`` steps (speeds
 are exact ballistic states, ``v >= 0`` at every step); uncontrolled leaders brake at
 ``B_L`` over the whole horizon, controlled leaders follow their own plan, obstacles stand
-still. The first action must satisfy the one-step shield's rows (``barrier.build_rows``):
-that is the safety guarantee, checked after every solve; anything else falls back to the
-one-step answer. docs/shield_mpc.md has the formulation and the measurements.
+still. With ``MPCConfig.invariant_horizon`` (the default) every relation that starts safe
+must keep ``h_k >= 0`` at every step of the horizon, and the first action must satisfy the
+linear one-step rows built with decay rate 1 (``h(x_1) >= 0``, ``barrier.build_rows``);
+with it off, the horizon keeps the per-step decay and the first action the one-step
+shield's own rows. The first-action rows are the safety guarantee, checked after every
+solve; anything else falls back to the one-step answer. docs/shield_mpc.md has the
+formulation, the safety argument and the measurements.
 casadi is imported only when a ``PredictiveShield`` is constructed.
 """
 
@@ -21,7 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rarl_safe.shield.barrier import Rows, actuation_interval, step_exact
+from rarl_safe.shield._fast import with_false
+from rarl_safe.shield.barrier import Rows, actuation_interval, build_rows, step_exact
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.result import ShieldResult
 from rarl_safe.shield.scene import Scene
@@ -44,6 +49,11 @@ class MPCConfig:
     """The first-step rows are tightened by this much (never past the fallback) in the NLP."""
     max_iter: int = 200
     """IPOPT iteration limit; hitting it means: one-step answer."""
+    invariant_horizon: bool = True
+    """True: ``h_k >= 0`` at every step k = 1..H (no decay rate) and the first action gated
+    on the one-step rows with decay rate 1 (``h(x_1) >= 0``); False: the per-step decay
+    ``h_k >= (1 - gamma)^(dt_k/dt) h_{k-1}`` and the one-step shield's own rows (never less
+    conservative than the one-step shield). Recovering relations: ``h_k >= h_{k-1}`` either way."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon_steps, int) and self.horizon_steps >= 1):
@@ -170,6 +180,18 @@ class PredictiveShield:
                 "time; the braking invariance that keeps the horizon feasible needs tau >= dt/2"
             )
         self.one_step = Shield(self.config, backend, solver_settings)
+        # The first-action rows: the one-step shield's, or with decay rate 1 (h(x_1) >= 0).
+        risk_1 = dataclasses.replace(self.config.risk, decay_rate=(1.0, 1.0))
+        self.gate_config = (
+            dataclasses.replace(self.config, risk=risk_1)
+            if self.mpc.invariant_horizon
+            else self.config
+        )
+        self.gate_shield = (
+            Shield(self.gate_config, backend, solver_settings)
+            if self.mpc.invariant_horizon
+            else self.one_step
+        )
         self._problems: dict[tuple[Any, ...], _Problem] = {}
         self.nlp_setups = 0
         self.nlp_failures = 0
@@ -204,13 +226,17 @@ class PredictiveShield:
         rel_f = local[full.pairs[active, 0]]
         rel_l = local[full.pairs[active, 1]]
         row_f, row_l = local[rows.follower], local[rows.leader]
+        a_lo_full, a_hi_full = actuation_interval(full.speed_mps, cfg)
+        if self.mpc.invariant_horizon:  # gate: the same linear rows with decay rate 1
+            ctrl = full.controlled
+            joint = ctrl[full.pairs[:, 0]] & with_false(ctrl)[full.pairs[:, 1]]
+            rows = build_rows(full, base.risk, a_lo_full, a_hi_full, joint, self.gate_config).rows
         key = (n_c, rel_f.tobytes(), rel_l.tobytes(), row_f.tobytes(), row_l.tobytes())
         prob = self._problems.get(key)
         if prob is None:
             prob = _Problem(cfg, self.mpc, n_c, (rel_f, rel_l), (row_f, row_l))
             self._problems[key] = prob
             self.nlp_setups += 1
-        a_lo_full, a_hi_full = actuation_interval(full.speed_mps, cfg)
         if not cfg.allow_speedup:  # like the one-step shield: only ever slow down
             a_hi_full = np.maximum(base.clipped_mps2, a_lo_full)
         first = self._solve(prob, full, base, active, rows, ctrl_idx, a_lo_full, a_hi_full, weight)
@@ -224,7 +250,7 @@ class PredictiveShield:
                 accel, status, fallback = cand, "mpc", np.zeros_like(fallback)
             elif worst <= cfg.repair_tol_mps2:  # solver tolerance: the one-step sweep lowers it
                 plain = Scene(full.speed_mps, full.controlled, full.pairs, full.gap_m)
-                proj = self.one_step.filter(plain, accel_mps2=cand, risk=base.risk)
+                proj = self.gate_shield.filter(plain, accel_mps2=cand, risk=base.risk)
                 accel, status, fallback = proj.accel_mps2, "mpc", proj.fallback
             else:
                 self.row_rejections += 1
@@ -255,7 +281,10 @@ class PredictiveShield:
         f, lead = full.pairs[active, 0], full.pairs[active, 1]
         r = base.risk[f]
         h0 = base.barrier_m[active]
-        decay = (1.0 - sched.decay(r))[:, None] ** (dts / cfg.dt_s)[None, :]
+        if self.mpc.invariant_horizon:  # h_k >= 0 (rho = 0): safe set kept, no decay rate
+            decay = np.zeros((prob.k, h))
+        else:
+            decay = (1.0 - sched.decay(r))[:, None] ** (dts / cfg.dt_s)[None, :]
         rho = np.where((h0 >= 0.0)[:, None], decay, 1.0)  # recovery: barrier non-decreasing
         u = np.where(lead >= 0, full.speed_mps[np.maximum(lead, 0)], 0.0)
         lead_v, lead_s = np.zeros((prob.k, h)), np.zeros((prob.k, h))

@@ -35,8 +35,8 @@ def random_scene(
     pair_arr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     risk = rng.uniform(0.0, 1.0, n)
     risk[rng.random(n) < 0.2] = 0.0
-    f, leader = pair_arr[:, 0], pair_arr[:, 1]
-    u = np.where(leader >= 0, speed[np.maximum(leader, 0)], 0.0)
+    f, lead_idx = pair_arr[:, 0], pair_arr[:, 1]
+    u = np.where(lead_idx >= 0, speed[np.maximum(lead_idx, 0)], 0.0)
     need = required_gap_m(speed[f], u, risk[f], cfg)
     slack = rng.exponential(10.0, f.size)
     cut_in = rng.random(f.size) < unsafe_share

@@ -1,7 +1,9 @@
-"""The predictive shield: its first action keeps the one-step rows; closed loop vs one-step."""
+"""The predictive shield: its first action keeps h(x_1) >= 0 (or, with the option off, the
+one-step rows); closed loop against the one-step shield."""
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -10,7 +12,7 @@ import pytest
 
 from rarl_safe.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 from rarl_safe.shield import Scene, Shield, ShieldConfig
-from rarl_safe.shield.barrier import actuation_interval
+from rarl_safe.shield.barrier import actuation_interval, build_rows, next_barrier_exact
 from rarl_safe.shield.mpc import MPCConfig, PredictiveShield
 from tests.shield.scenes import random_scene
 
@@ -18,14 +20,50 @@ pytest.importorskip("casadi")
 
 CFG = ShieldConfig()
 MPC = MPCConfig(horizon_steps=6)  # short horizon: the property tests build many patterns
+MPC_DECAY = dataclasses.replace(MPC, invariant_horizon=False)
+CFG_GAMMA_1 = dataclasses.replace(CFG, risk=dataclasses.replace(CFG.risk, decay_rate=(1.0, 1.0)))
 
 
 @pytest.fixture(scope="module")
 def shields() -> tuple[Shield, PredictiveShield]:
-    return Shield(CFG), PredictiveShield(CFG, MPC)
+    return Shield(CFG), PredictiveShield(CFG, MPC_DECAY)
+
+
+def test_first_action_keeps_h_next_non_negative() -> None:
+    """Default (invariant horizon): the first action satisfies the linear rows with decay rate
+    1, and by exact kinematics against worst-case leaders every safe relation stays safe."""
+    mpc = PredictiveShield(CFG, MPC)
+    assert MPC.invariant_horizon and mpc.gate_config.risk.decay_rate == (1.0, 1.0)
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(30):
+        scene, proposal, risk = random_scene(rng, CFG, n_max=6)
+        out = mpc.filter(scene, accel_mps2=proposal, risk=risk)
+        a = out.accel_mps2
+        assert np.all(np.isfinite(a))
+        a_lo, a_hi = actuation_interval(scene.speed_mps, CFG)
+        ctrl = scene.controlled
+        assert np.all(a[ctrl] >= a_lo[ctrl] - 1e-12) and np.all(a[ctrl] <= a_hi[ctrl] + 1e-12)
+        assert np.all(a[~ctrl] == 0.0)
+        joint = ctrl[scene.pairs[:, 0]] & np.append(ctrl, False)[scene.pairs[:, 1]]
+        rowset = build_rows(scene, out.risk, a_lo, a_hi, joint, CFG_GAMMA_1)
+        if rowset.rows.size:
+            assert rowset.rows.violation(a).max() <= CFG.check_tol_mps2
+        k = rowset.active_pair
+        f, lead = scene.pairs[k, 0], scene.pairs[k, 1]
+        u = np.where(lead >= 0, scene.speed_mps[np.maximum(lead, 0)], 0.0)
+        # Worst case: an uncontrolled leader brakes at B_L; a controlled one does what it got.
+        lead_ctrl = (lead >= 0) & ctrl[np.maximum(lead, 0)]
+        a_l = np.where(lead_ctrl, a[np.maximum(lead, 0)], -CFG.leader_brake)
+        h1 = next_barrier_exact(scene.gap_m[k], scene.speed_mps[f], u, a[f], a_l, out.risk[f], CFG)
+        safe = rowset.barrier_active_m >= 0.0
+        assert np.all(h1[safe] >= -1e-7)
+        solved += out.status == "mpc"
+    assert solved >= 10, "most scenes with active rows must be solved by the NLP"
 
 
 def test_first_action_keeps_the_one_step_rows(shields: tuple[Shield, PredictiveShield]) -> None:
+    """Option off (per-step decay): the first action keeps the one-step rows."""
     one, mpc = shields
     rng = np.random.default_rng(5)
     solved = 0
@@ -59,6 +97,7 @@ def test_recovery_scene_starts_unsafe(shields: tuple[Shield, PredictiveShield]) 
 
 def test_nlp_failure_falls_back_to_the_one_step_answer() -> None:
     one, mpc = Shield(CFG), PredictiveShield(CFG, MPCConfig(horizon_steps=4, max_iter=1))
+    assert mpc.mpc.invariant_horizon
     rng = np.random.default_rng(0)
     world = PlatoonWorld(PlatoonConfig(followers=3, initial_gap_m=12.0), rng, 8.0, 2.5)
     scene = world.scene()
@@ -93,8 +132,20 @@ def _closed_loop(shield: Shield | PredictiveShield, seed: int, steps: int) -> di
 
 
 @pytest.mark.parametrize("seed", range(2))
-def test_closed_loop_platoon_is_safe_and_close_to_one_step(seed: int) -> None:
+def test_closed_loop_platoon_is_safe(seed: int) -> None:
+    """Default (invariant horizon): no collision, no fallback, every first action accepted."""
     mpc = PredictiveShield(CFG)
+    got = _closed_loop(mpc, seed, steps=250)
+    ref = _closed_loop(Shield(CFG), seed, steps=250)
+    assert got["min_gap"] > 0.0 and ref["min_gap"] > 0.0
+    assert got["fallbacks"] == 0.0
+    assert mpc.row_rejections == 0 and mpc.nlp_failures == 0
+    assert abs(got["speed"] - ref["speed"]) < 0.05 * ref["speed"] + 0.1
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_closed_loop_platoon_decay_option_is_close_to_one_step(seed: int) -> None:
+    mpc = PredictiveShield(CFG, MPCConfig(invariant_horizon=False))
     got = _closed_loop(mpc, seed, steps=250)
     ref = _closed_loop(Shield(CFG), seed, steps=250)
     assert got["min_gap"] > 0.0 and ref["min_gap"] > 0.0
