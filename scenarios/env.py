@@ -303,7 +303,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         """With collision action ``warn`` a collided vehicle stays in SUMO: take it out."""
         for vid in ids:
             try:
-                self.world.sumo.vehicle.remove(vid)
+                self.world.remove(vid)
             except Exception as err:
                 self._crash(err)
 

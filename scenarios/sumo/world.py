@@ -201,13 +201,16 @@ class World:
 
         ``accel`` (N,) m/s² and ``lane_change`` (N,) in {-1, 0, +1} (right, keep, left) are
         aligned with ``self.scene``; entries of uncontrolled vehicles are ignored, NaN keeps the
-        previous command.
+        previous command; vehicles removed since the scene was read are skipped.
         """
         sc = self.scene
         if sc is None:
             raise RuntimeError("world not started")
         veh = self.sumo.vehicle
         ctrl = sc.controlled_idx
+        if ctrl.size and any(sc.ids[i] not in self._len for i in ctrl.tolist()):
+            ctrl = np.array([i for i in ctrl.tolist() if sc.ids[i] in self._len],
+                            dtype=ctrl.dtype)  # some were removed since the scene was read
         if accel is not None and ctrl.size:
             a = np.asarray(accel, dtype=float)[ctrl]
             ok = np.isfinite(a)
@@ -228,6 +231,28 @@ class World:
         self.time_s = float(self.sumo.simulation.getTime())
         self.collisions.record(self.time_s, self.sumo.simulation.getCollisions(), is_av_type)
         return self._collect()
+
+    def remove(self, vid: str) -> None:
+        """Take vehicle ``vid`` out of SUMO between steps (a collided one under ``warn``).
+
+        Its subscriptions are dropped first: libsumo keeps those of a vehicle removed between
+        steps and the next ``simulationStep`` fails with "Vehicle ... is not known". Such a
+        vehicle is not reported as arrived either, so its bookkeeping is dropped here. A
+        vehicle the world no longer tracks (already removed, or arrived) is ignored.
+        """
+        veh = self.sumo.vehicle
+        if vid not in self._len:
+            return
+        veh.unsubscribe(vid)
+        veh.remove(vid)
+        self._forget(vid)
+
+    def _forget(self, vid: str) -> None:
+        for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
+                  self._last_edge, self._entered, self._routes):
+            d.pop(vid, None)
+        if self._links is not None:
+            self._links.forget(vid)
 
     @property
     def done(self) -> bool:
@@ -276,10 +301,7 @@ class World:
         for vid in sim.getDepartedIDList():
             self._on_depart(vid)
         for vid in sim.getArrivedIDList():
-            for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
-                      self._last_edge, self._entered, self._routes):
-                d.pop(vid, None)
-            links.forget(vid)
+            self._forget(vid)
         subs: dict[str, dict[int, Any]] = self.sumo.vehicle.getAllSubscriptionResults()
         # (libsumo can hand back results of a previous, closed run: keep this run's vehicles)
         ids = [v for v, s in subs.items() if v in self._len and VAR_LEADER in s]

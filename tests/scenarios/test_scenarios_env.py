@@ -164,3 +164,25 @@ def test_costs_and_collisions_of_reckless_agents() -> None:
     finally:
         env.close()
     assert barrier > 0 and collided > 0
+
+
+def test_warn_collisions_with_lane_changes_keep_stepping() -> None:
+    # regression: under "warn" the env removes collided AVs between steps; libsumo kept their
+    # subscriptions and the next step failed with "Vehicle 'hw_in.4' is not known" (t=7.5 s)
+    env = make("highway-merge-v0", demand="medium", av_share=0.3, seed=0,
+               collision_action="warn")
+    rng = np.random.default_rng(0)
+    removed: set[str] = set()
+    try:
+        env.reset(seed=0)
+        while env.agents and env.world.time_s < 12.0:
+            acts = {a: np.array([rng.uniform(-6, 3), rng.uniform(-1, 1)]) for a in env.agents}
+            _, _, term, _, info = env.step(acts)
+            sc = env.world.scene
+            assert sc is not None and not removed & set(sc.ids)
+            hit = {a for a, i in info.items() if i["collided"]}
+            assert all(term[a] for a in hit)
+            removed |= hit
+    finally:
+        env.close()
+    assert removed

@@ -206,3 +206,21 @@ def test_overlapping_vehicles_have_gap_zero_and_are_flagged() -> None:
             if seen_overlap and w.collisions.events:
                 break
     assert seen_overlap
+
+
+def test_remove_between_steps() -> None:
+    # libsumo keeps the subscriptions of a vehicle removed between steps unless they are
+    # dropped, and the next step then fails with "Vehicle ... is not known"
+    with World("highway-merge-v0", np.random.default_rng(0), demand="medium", av_share=0.5,
+               duration_s=60, collision_action="warn") as w:
+        sc = w.start()
+        while sc.n < 3 or not sc.controlled.any():
+            sc = w.step()
+        gone = [sc.ids[0], sc.ids[int(sc.controlled_idx[0])]]
+        for vid in gone:
+            w.remove(vid)
+        w.remove(gone[0])  # a second removal is a no-op
+        w.apply(np.zeros(sc.n), np.ones(sc.n))  # the stale scene skips removed vehicles
+        for _ in range(5):
+            sc = w.step()
+            assert not set(gone) & set(sc.ids)
