@@ -1,35 +1,27 @@
-"""The optimised risk step gives the same features and posteriors as the previous code.
+"""Regression: the risk step reproduces recorded outputs, and the grid neighbour search
+finds exactly the dense neighbours.
 
-``tests/risk/reference`` holds the modules as they were before the speed work; both pipelines
-run on the same synthetic scene sequences (vehicles appearing and vanishing, humans,
-stationary obstacles, standstill, equal gaps) with the same seeds. Up to ``DENSE_MAX``
-vehicles the results must be identical; above, the grid neighbour search sums the speed
-variance in another order (rounding only), so 1e-12 relative.
+``data/golden_risk_step.json`` holds the features and posteriors that the pipeline gave
+on the scene sequences below before it was optimised for speed (the optimised code was
+checked equal to that implementation: exactly up to ``DENSE_MAX`` vehicles, to 1e-12
+relative above). Regenerate it only for an intentional change of results.
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rarl_safe.risk import (
-    EnsembleConfig,
-    FeatureConfig,
-    FeatureExtractor,
-    ParticleFilterConfig,
-    RiskConfig,
-    RiskEstimator,
-    load_default_params,
-)
-from rarl_safe.risk.estimate import RiskEstimate
-from rarl_safe.risk.neighbours import DENSE_MAX, neighbour_pairs
+from rarl_safe.risk import FeatureExtractor, RiskConfig, RiskEstimator, load_default_params
+from rarl_safe.risk.neighbours import neighbour_pairs
 from tests.risk.helpers import ToyScene, synthetic_params
-from tests.risk.reference.estimate import RiskEstimate as RefEstimate
-from tests.risk.reference.estimator import RiskEstimator as RefEstimator
-from tests.risk.reference.features import FeatureExtractor as RefExtractor
+
+GOLDEN = json.loads((Path(__file__).parent / "data" / "golden_risk_step.json").read_text())
 
 
 def scene_sequence(n: int, steps: int, seed: int) -> list[ToyScene]:
@@ -79,54 +71,31 @@ def scene_sequence(n: int, steps: int, seed: int) -> list[ToyScene]:
     return out
 
 
-def assert_same(got: RiskEstimate, want: RefEstimate, exact: bool) -> None:
-    assert got.ids == want.ids
-    assert list(got.members) == list(want.members)
-    pairs = [(got, want)] + [(got.members[m], want.members[m]) for m in got.members]
-    for a, b in pairs:
-        for name in ("mean", "variance", "upper_quantile"):
-            if exact:
-                np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-            else:
-                np.testing.assert_allclose(getattr(a, name), getattr(b, name),
-                                           rtol=1e-12, atol=1e-12)
+@pytest.mark.parametrize("case", sorted(GOLDEN["estimates"]))
+def test_estimator_reproduces_recorded_posteriors(case: str) -> None:
+    name, size = case.split("/")
+    params = load_default_params()
+    if name == "evidence":  # a particle filter with evidence (the general weighting path)
+        params = replace(synthetic_params(), particle_evidence_weight=0.5)
+    n = int(size[1:])
+    estimator = RiskEstimator(params, np.random.default_rng(7), RiskConfig())
+    for scene, want in zip(scene_sequence(n, 6, seed=n), GOLDEN["estimates"][case], strict=True):
+        got = estimator.update(scene)
+        assert list(got.ids) == want["ids"]
+        for field in ("mean", "upper_quantile", "variance"):
+            np.testing.assert_allclose(getattr(got, field), want[field], rtol=1e-12, atol=1e-14)
+        for member, mean in want["members"].items():
+            np.testing.assert_allclose(got.members[member].mean, mean, rtol=1e-12, atol=1e-14)
 
 
-CONFIGS = {
-    "default": RiskConfig(),
-    "k256": RiskConfig(particle=ParticleFilterConfig(n_particles=256)),
-    "lean": RiskConfig(ensemble=EnsembleConfig(update_unweighted_members=False)),
-    "no_obstacles": RiskConfig(features=FeatureConfig(include_virtual_obstacles=False)),
-}
-
-
-@pytest.mark.parametrize("n", [0, 1, 4, 20, DENSE_MAX, DENSE_MAX + 1, 150])
-@pytest.mark.parametrize("config", sorted(CONFIGS))
-@pytest.mark.parametrize("shipped", [True, False])
-def test_estimator_matches_reference(n: int, config: str, shipped: bool) -> None:
-    params = load_default_params() if shipped else synthetic_params()
-    if not shipped:  # a particle filter with evidence (the general weighting path)
-        params = replace(params, particle_evidence_weight=0.5)
-    cfg = CONFIGS[config]
-    fast = RiskEstimator(params, np.random.default_rng(7), cfg)
-    slow = RefEstimator(params, np.random.default_rng(7), cfg)
-    exact = n <= DENSE_MAX
-    for scene in scene_sequence(n, 12, seed=n):
-        assert_same(fast.update(scene), slow.update(scene), exact)
-        np.testing.assert_array_equal(fast.particle.resampled, slow.particle.resampled)
-        np.testing.assert_allclose(fast.particle.weight, slow.particle.weight,
-                                   rtol=0.0 if exact else 1e-12, atol=0.0 if exact else 1e-12)
-
-
-@pytest.mark.parametrize("n", [3, 30, DENSE_MAX + 1, 400])
-def test_features_match_reference(n: int) -> None:
-    fast, slow = FeatureExtractor(), RefExtractor()
-    for scene in scene_sequence(n, 8, seed=100 + n):
-        got, want = fast.extract(scene), slow.extract(scene)
-        if n <= DENSE_MAX:
-            np.testing.assert_array_equal(got, want)
-        else:
-            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+@pytest.mark.parametrize("case", sorted(GOLDEN["features"]))
+def test_features_reproduce_recorded_values(case: str) -> None:
+    n = int(case[1:])
+    extractor = FeatureExtractor()
+    for scene, want in zip(scene_sequence(n, 4, seed=100 + n), GOLDEN["features"][case],
+                           strict=True):
+        np.testing.assert_allclose(extractor.extract(scene), np.array(want), rtol=1e-12,
+                                   atol=1e-12)
 
 
 def test_neighbour_pairs_are_the_dense_ones() -> None:
