@@ -1,6 +1,8 @@
 """Labelled SUMO rollouts for fitting and evaluating the risk models.
 
-Controlled vehicles drive with the scenarios' reference IDM controller (no shield), humans
+Controlled vehicles drive with the scenarios' reference IDM controller (no shield), with
+``mobil=True`` also changing lanes by its seeded MOBIL decision
+(:func:`scenarios.sumo.reference.mobil_lane_change`, so that lane-change contexts occur), humans
 with SUMO's own models; every step records each vehicle's features, its TTC to a vehicle
 leader and whether it collided. Labels follow :mod:`rarl_safe.risk.labels`. SUMO is imported
 only when a rollout runs.
@@ -67,10 +69,13 @@ class Rollout:
 
 
 def collect_rollout(scenario: str, demand: str, seed: int, duration_s: float,
-                    cfg: RiskConfig, av_share: float = 0.3) -> Rollout:
-    """Run one SUMO rollout of ``duration_s`` seconds and label it."""
+                    cfg: RiskConfig, av_share: float = 0.3, mobil: bool = False) -> Rollout:
+    """Run one SUMO rollout of ``duration_s`` seconds and label it; ``mobil``: the AVs also
+    change lanes by the reference MOBIL decision (its dice seeded from ``seed``)."""
     from scenarios.sumo import World
-    from scenarios.sumo.reference import idm_accel
+    from scenarios.sumo.reference import idm_accel, mobil_lane_change
+
+    lc_rng = np.random.default_rng([seed, 1]) if mobil else None
 
     extractor = FeatureExtractor(cfg.features, cfg.aggressiveness)
     context_tracker = ContextFeatureTracker(cfg.dt_s)
@@ -83,7 +88,8 @@ def collect_rollout(scenario: str, demand: str, seed: int, duration_s: float,
         scene = world.start()
         seen_events = 0
         while world.time_s < duration_s - 1e-9:
-            scene = world.step(idm_accel(scene))
+            lane_change = mobil_lane_change(scene, rng=lc_rng) if mobil else None
+            scene = world.step(idm_accel(scene), lane_change)
             # SUMO reports negative gaps while vehicles overlap (a collision with action
             # "warn" leaves them in place): treated as touching, which the features cap.
             checked = check_scene(replace(scene, gap_m=np.maximum(scene.gap_m, 0.0)))

@@ -6,7 +6,8 @@ the sequence-calibration search; ``context``, the context recogniser's accuracy 
 matrices; ``replay``, the metrics on recorded NGSIM scenes when ``--replay-data`` is given)
 and, when matplotlib is installed, ``reliability.png``. ``--refit`` also replaces the shipped
 parameters (``rarl_safe/risk/data/risk_params.json``, ``context_params.json``).
-``--cache DIR`` keeps the rollouts as ``.npz`` files. Wire into the CLI as ``main(argv)``.
+``--cache DIR`` keeps the rollouts as ``.npz`` files. The AVs change lanes by the reference MOBIL
+decision unless ``--no-mobil``. Wire into the CLI as ``main(argv)``.
 """
 
 from __future__ import annotations
@@ -44,17 +45,20 @@ CONTEXT_SHIPPED = SHIPPED.parent / CONTEXT_PARAMS_FILE
 
 
 def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
-             cache: Path | None = None) -> list[Rollout]:
-    """Every scenario x demand x seed; read from / written to ``cache`` when given."""
+             cache: Path | None = None, mobil: bool = True) -> list[Rollout]:
+    """Every scenario x demand x seed; read from / written to ``cache`` when given;
+    ``mobil``: the AVs change lanes by the reference MOBIL decision."""
     out = []
     for s in SCENARIOS:
         for d in DEMANDS:
             for seed in seeds:
-                path = cache / f"{s}_{d}_seed{seed}_{duration_s:.0f}.npz" if cache else None
+                tag = "_mobil" if mobil else ""
+                path = (cache / f"{s}_{d}_seed{seed}_{duration_s:.0f}{tag}.npz" if cache
+                        else None)
                 if path is not None and path.is_file():
                     out.append(Rollout.load(path))
                     continue
-                run = collect_rollout(s, d, seed, duration_s, cfg)
+                run = collect_rollout(s, d, seed, duration_s, cfg, mobil=mobil)
                 if path is not None:
                     run.save(path)
                 out.append(run)
@@ -157,6 +161,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="replace the shipped parameters with the ones fitted here")
     parser.add_argument("--cache", type=Path, default=None,
                         help="folder to keep the SUMO rollouts in (.npz) and reuse them from")
+    parser.add_argument("--no-mobil", action="store_true",
+                        help="AVs keep their lane (no reference MOBIL lane changes)")
     parser.add_argument("--replay-data", type=Path, default=None,
                         help="folder with commonroad-ngsim/ (and ngsim-peachtree-sample/): "
                              "also score the models on these recorded scenes")
@@ -172,11 +178,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 def run(args: argparse.Namespace) -> int:
     """Collect rollouts, fit, evaluate and write ``metrics.json`` (and plots) to ``args.out``."""
     cfg = RiskConfig()
-    train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache)
-    test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache)
+    mobil = not getattr(args, "no_mobil", False)
+    train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache, mobil)
+    test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache, mobil)
     source = (f"SUMO {list(SCENARIOS)} x {list(DEMANDS)}, seeds {args.train_seeds} "
               f"(calibration seed {args.train_seeds[-1]}), {args.duration_s:.0f} s each, "
-              f"reference IDM AVs, labels {cfg.labels}")
+              f"reference IDM{'' if not mobil else ' + MOBIL'} AVs, labels {cfg.labels}")
     params, metrics = evaluate(train, args.train_seeds[-1], test, cfg, source)
     context_params, metrics["context"] = context_metrics(train, test, SCENARIOS, source)
     if args.replay_data is not None:
