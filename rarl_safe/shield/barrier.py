@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rarl_safe.shield._fast import indices, with_zero
+from rarl_safe.shield._fast import indices, with_false, with_zero
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.scene import Scene
 
@@ -158,6 +158,13 @@ class RowSet:
         out = np.full(n_pairs, np.nan)
         out[self.active_pair] = self.barrier_active_m
         return out
+
+
+def joint_relations(scene: Scene) -> NDArray[np.bool_]:
+    """(M,) relations between two controlled vehicles, whose leader's acceleration is a
+    decision variable of the same QP (obstacles and uncontrolled leaders are not)."""
+    ctrl = scene.controlled
+    return ctrl[scene.pairs[:, 0]] & with_false(ctrl)[scene.pairs[:, 1]]
 
 
 def build_rows(

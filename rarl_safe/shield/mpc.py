@@ -25,8 +25,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rarl_safe.shield._fast import with_false
-from rarl_safe.shield.barrier import Rows, actuation_interval, build_rows, step_exact
+from rarl_safe.shield.barrier import (
+    Rows,
+    actuation_interval,
+    build_rows,
+    joint_relations,
+    step_exact,
+)
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.result import ShieldResult
 from rarl_safe.shield.scene import Scene
@@ -228,8 +233,7 @@ class PredictiveShield:
         row_f, row_l = local[rows.follower], local[rows.leader]
         a_lo_full, a_hi_full = actuation_interval(full.speed_mps, cfg)
         if self.mpc.invariant_horizon:  # gate: the same linear rows with decay rate 1
-            ctrl = full.controlled
-            joint = ctrl[full.pairs[:, 0]] & with_false(ctrl)[full.pairs[:, 1]]
+            joint = joint_relations(full)
             rows = build_rows(full, base.risk, a_lo_full, a_hi_full, joint, self.gate_config).rows
         key = (n_c, rel_f.tobytes(), rel_l.tobytes(), row_f.tobytes(), row_l.tobytes())
         prob = self._problems.get(key)

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rarl_safe.shield import barrier
-from rarl_safe.shield._fast import any_true, clip, indices, with_false, with_zero
+from rarl_safe.shield._fast import any_true, clip, indices, with_zero
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.conflict import yield_obstacles
 from rarl_safe.shield.joint_qp import JointQP
@@ -139,8 +139,7 @@ class Shield:
             )
             if stop_rows.size:
                 scene = scene.with_relations(stop_rows, stop_gaps)
-        joint = ctrl[scene.pairs[:, 0]] & with_false(ctrl)[scene.pairs[:, 1]]
-        rowset = barrier.build_rows(scene, risk_v, a_lo, a_hi, joint, cfg)
+        rowset = barrier.build_rows(scene, risk_v, a_lo, a_hi, barrier.joint_relations(scene), cfg)
         rows = rowset.rows
 
         accel, status = clipped, "unchanged"

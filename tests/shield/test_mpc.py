@@ -12,7 +12,12 @@ import pytest
 
 from rarl_safe.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 from rarl_safe.shield import Scene, Shield, ShieldConfig
-from rarl_safe.shield.barrier import actuation_interval, build_rows, next_barrier_exact
+from rarl_safe.shield.barrier import (
+    actuation_interval,
+    build_rows,
+    joint_relations,
+    next_barrier_exact,
+)
 from rarl_safe.shield.mpc import MPCConfig, PredictiveShield
 from tests.shield.scenes import random_scene
 
@@ -29,6 +34,17 @@ def shields() -> tuple[Shield, PredictiveShield]:
     return Shield(CFG), PredictiveShield(CFG, MPC_DECAY)
 
 
+def _assert_admissible(scene: Scene, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Finite, inside the actuation interval, 0 for uncontrolled vehicles; returns it."""
+    assert np.all(np.isfinite(accel))
+    a_lo, a_hi = actuation_interval(scene.speed_mps, CFG)
+    ctrl = scene.controlled
+    assert np.all(accel[ctrl] >= a_lo[ctrl] - 1e-12)
+    assert np.all(accel[ctrl] <= a_hi[ctrl] + 1e-12)
+    assert np.all(accel[~ctrl] == 0.0)
+    return a_lo, a_hi
+
+
 def test_first_action_keeps_h_next_non_negative() -> None:
     """Default (invariant horizon): the first action satisfies the linear rows with decay rate
     1, and by exact kinematics against worst-case leaders every safe relation stays safe."""
@@ -40,13 +56,9 @@ def test_first_action_keeps_h_next_non_negative() -> None:
         scene, proposal, risk = random_scene(rng, CFG, n_max=6)
         out = mpc.filter(scene, accel_mps2=proposal, risk=risk)
         a = out.accel_mps2
-        assert np.all(np.isfinite(a))
-        a_lo, a_hi = actuation_interval(scene.speed_mps, CFG)
+        a_lo, a_hi = _assert_admissible(scene, a)
         ctrl = scene.controlled
-        assert np.all(a[ctrl] >= a_lo[ctrl] - 1e-12) and np.all(a[ctrl] <= a_hi[ctrl] + 1e-12)
-        assert np.all(a[~ctrl] == 0.0)
-        joint = ctrl[scene.pairs[:, 0]] & np.append(ctrl, False)[scene.pairs[:, 1]]
-        rowset = build_rows(scene, out.risk, a_lo, a_hi, joint, CFG_GAMMA_1)
+        rowset = build_rows(scene, out.risk, a_lo, a_hi, joint_relations(scene), CFG_GAMMA_1)
         if rowset.rows.size:
             assert rowset.rows.violation(a).max() <= CFG.check_tol_mps2
         k = rowset.active_pair
@@ -72,11 +84,7 @@ def test_first_action_keeps_the_one_step_rows(shields: tuple[Shield, PredictiveS
         out = mpc.filter(scene, accel_mps2=proposal, risk=risk)
         ref = one.filter(scene, accel_mps2=proposal, risk=risk)
         a = out.accel_mps2
-        assert np.all(np.isfinite(a))
-        a_lo, a_hi = actuation_interval(scene.speed_mps, CFG)
-        ctrl = scene.controlled
-        assert np.all(a[ctrl] >= a_lo[ctrl] - 1e-12) and np.all(a[ctrl] <= a_hi[ctrl] + 1e-12)
-        assert np.all(a[~ctrl] == 0.0)
+        _assert_admissible(scene, a)
         if out.rows is not None and out.rows.size:
             assert out.rows.violation(a).max() <= CFG.check_tol_mps2
         # Without speed-up the one-step answer is the greatest point of the same rows, so

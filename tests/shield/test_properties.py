@@ -130,16 +130,10 @@ def test_hybrid_closed_form_equals_full_qp_with_speedup(seed: int) -> None:
 
 def _greatest_fixed_point(scene: Scene, proposal: np.ndarray, risk: np.ndarray) -> np.ndarray:
     """Without speed-up the optimum is the largest feasible point: iterate down to it."""
-    from rarl_safe.shield.barrier import build_rows
+    from rarl_safe.shield.barrier import build_rows, joint_relations
 
     a_lo, a_hi = actuation_interval(scene.speed_mps, CFG)
-    leader = scene.pairs[:, 1]
-    joint = (
-        scene.controlled[scene.pairs[:, 0]]
-        & (leader >= 0)
-        & scene.controlled[np.maximum(leader, 0)]
-    )
-    rows = build_rows(scene, risk, a_lo, a_hi, joint, CFG).rows
+    rows = build_rows(scene, risk, a_lo, a_hi, joint_relations(scene), CFG).rows
     a = np.where(scene.controlled, np.clip(proposal, a_lo, a_hi), 0.0)
     for _ in range(10_000):
         lead = np.where(rows.leader >= 0, a[np.maximum(rows.leader, 0)], 0.0)
