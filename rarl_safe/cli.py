@@ -106,6 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_arguments(risk_eval)
     risk_eval.set_defaults(handler=_risk_eval)
+    from rarl_safe.commands import register_all
+
+    register_all(sub)
     return parser
 
 
