@@ -1,6 +1,7 @@
 """The risk models on recorded (NGSIM-derived) scenes: metrics where the recorded future gives
 labels, and the distribution of the posterior risk by scenario type (``risk-eval
---replay-data DIR``).
+--replay-data DIR``, which scores the parameters it has just fitted; ``python -m
+rarl_safe.risk.evaluate_replay`` scores the shipped ones).
 
 Labels follow :mod:`rarl_safe.risk.labels` on the recorded trajectories, with one change: a
 step is only scored when the vehicle is still recorded at the end of its horizon (a recording
@@ -9,6 +10,11 @@ window ends where the road goes on, so leaving it is censoring, not safety).
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +26,9 @@ from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
 from rarl_safe.risk.labels import conflict_events, future_conflict_labels, time_to_collision_s
 from rarl_safe.risk.metrics import auroc, brier, ece
-from rarl_safe.risk.params import RiskParams
+from rarl_safe.risk.params import RiskParams, load_default_params
 from rarl_safe.risk.scene import check_scene
-from scenarios.replay import Trajectories, load_commonroad, load_ngsim_csv, replay_scenes
+from scenarios.replay import LaneMap, Trajectories, load_commonroad, load_ngsim_csv, replay_scenes
 
 FloatArray = NDArray[np.float64]
 QUANTILES = (0.5, 0.9, 0.99)
@@ -30,9 +36,10 @@ HIST_EDGES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
 def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
-                    seed: int = 0) -> dict[str, Any]:
+                    seed: int = 0, lane_map: LaneMap | None = None) -> dict[str, Any]:
     """Run the estimator over a recording; per valid sample: each model's posterior mean, the
-    TTC baseline and the label."""
+    TTC baseline and the label. Vehicles of different segments never share a scene and
+    have distinct ids (so distinct columns below)."""
     est = RiskEstimator(params, np.random.default_rng(seed), cfg)
     first = int(t.step.min())
     steps = int(t.step.max()) - first + 1
@@ -43,7 +50,7 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     ttc = np.full(shape, np.inf)
     preds = {name: np.zeros(shape) for name in (*MODEL_NAMES, "ensemble")}
     inv_ttc = np.zeros(shape)
-    for scene in replay_scenes(t):
+    for scene in replay_scenes(t, lane_map):
         k = scene.step - first
         cols = np.array([col[v] for v in scene.ids], dtype=np.int64)
         checked = check_scene(scene)
@@ -93,17 +100,17 @@ def replay_metrics(data_dir: Path, params: RiskParams, cfg: RiskConfig,
     """Metrics per recording and pooled, and the ensemble's posterior distribution by
     scenario type, over ``data_dir/commonroad-ngsim/*.xml`` and
     ``data_dir/ngsim-peachtree-sample/*.csv``."""
-    recordings: list[Trajectories] = [load_commonroad(p)[0] for p in
-                                      sorted((data_dir / "commonroad-ngsim").glob("*.xml"))]
-    recordings += [load_ngsim_csv(p) for p in
+    recordings: list[tuple[Trajectories, LaneMap | None]] = [
+        load_commonroad(p) for p in sorted((data_dir / "commonroad-ngsim").glob("*.xml"))]
+    recordings += [(load_ngsim_csv(p), None) for p in
                    sorted((data_dir / "ngsim-peachtree-sample").glob("*.csv"))]
     if not recordings:
         return {"note": f"no recordings found under {data_dir}"}
     per_file: dict[str, Any] = {}
     pooled: dict[str, list[FloatArray]] = {}
     by_type: dict[str, list[FloatArray]] = {}
-    for t in recordings:
-        scored = score_recording(t, params, cfg)
+    for t, lane_map in recordings:
+        scored = score_recording(t, params, cfg, lane_map=lane_map)
         name = Path(t.source).name
         per_file[name] = {"scenario_type": t.scenario_type, "tags": list(t.tags),
                           **_metrics(scored),
@@ -117,3 +124,35 @@ def replay_metrics(data_dir: Path, params: RiskParams, cfg: RiskConfig,
                                            for k, v in by_type.items()},
             "label_note": "labels from the recorded future; steps whose horizon leaves the "
                           "recording are censored"}
+
+
+def write_json(data: dict[str, Any], path: Path) -> None:
+    """Atomically (a temporary file in the same folder, then ``os.replace``)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as fh:
+        json.dump(data, fh, indent=2)
+    os.replace(fh.name, path)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m rarl_safe.risk.evaluate_replay``: the recorded-scene table with the
+    *shipped* parameters (``risk-eval --replay-data`` scores the parameters it has just
+    fitted instead)."""
+    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.evaluate_replay",
+                                     description=main.__doc__)
+    parser.add_argument("--data", type=Path, default=Path("../shared/data"),
+                        help="folder with commonroad-ngsim/ and ngsim-peachtree-sample/")
+    parser.add_argument("--out", type=Path, default=Path("risk_eval/replay_metrics.json"))
+    args = parser.parse_args(argv)
+    metrics = replay_metrics(args.data, load_default_params(), RiskConfig())
+    write_json(metrics, args.out)
+    for name, m in metrics.get("recordings", {}).items():
+        scores = " ".join(f"{k} auroc {m[k]['auroc']:.3f} brier {m[k]['brier']:.4f}"
+                          for k in ("ensemble", "ttc_baseline") if k in m)
+        print(f"{name}: {m['samples']} scored, {m['positive']} positive; {scores}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

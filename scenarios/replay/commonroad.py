@@ -4,28 +4,29 @@ with the standard library's ``xml.etree`` (no commonroad-io needed).
 Dynamic obstacles are ``<dynamicObstacle>`` (2020a) or ``<obstacle>`` with
 ``<role>dynamic</role>`` (2018b); their initial state and trajectory states give position
 (rectangle centre), orientation, time step, velocity and acceleration. Each state's lane is
-the lanelet whose polygon (left bound + reversed right bound) contains the position.
+the lanelet whose polygon (left bound + reversed right bound) contains the position (the one
+best aligned with the vehicle's heading where lanelets overlap). Successors, predecessors and
+same-direction neighbours (``<adjacentLeft drivingDir="same">``) give the lane topology.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from scenarios.replay.table import ReplayFormatError, Trajectories, sorted_table
+from scenarios.replay.lanemap import Lanelet, LaneMap
+from scenarios.replay.table import (
+    ReplayFormatError,
+    Trajectories,
+    check_speed_units,
+    check_time_order,
+    sorted_table,
+)
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Lanelet:
-    id: str
-    polygon_m: FloatArray
-    """(P, 2) left bound followed by the reversed right bound."""
 
 
 def _float(path: Path, where: str, elem: ET.Element | None, tag: str) -> float:
@@ -34,9 +35,12 @@ def _float(path: Path, where: str, elem: ET.Element | None, tag: str) -> float:
     if text is None:
         raise ReplayFormatError(f"{path}: {where}: missing <{tag}>")
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         raise ReplayFormatError(f"{path}: {where}, field {tag}: {text!r} is not a number") from None
+    if not np.isfinite(value):
+        raise ReplayFormatError(f"{path}: {where}, field {tag}: {text!r} is not finite")
+    return value
 
 
 def _points(path: Path, where: str, bound: ET.Element | None) -> FloatArray:
@@ -49,14 +53,23 @@ def _points(path: Path, where: str, bound: ET.Element | None) -> FloatArray:
     return np.asarray(pts, dtype=float)
 
 
-def inside(polygon: FloatArray, xy: FloatArray) -> NDArray[np.bool_]:
-    """(S,) even-odd ray-casting test of points (S, 2) against one polygon."""
-    x, y = xy[:, 0:1], xy[:, 1:2]
-    a, b = polygon, np.roll(polygon, -1, axis=0)
-    crosses = (a[:, 1] > y) != (b[:, 1] > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        at = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-    return np.asarray((crosses & (x < at)).sum(axis=1) % 2 == 1)
+def _lanelet(path: Path, el: ET.Element) -> Lanelet:
+    lid = str(el.get("id"))
+    where = f"lanelet {lid}"
+
+    def same_dir(tag: str) -> str:
+        node = el.find(tag)
+        if node is None or node.get("drivingDir", "same") != "same":
+            return ""
+        return str(node.get("ref", ""))
+
+    return Lanelet(
+        lid, _points(path, where, el.find("leftBound")),
+        _points(path, where, el.find("rightBound")),
+        successors=tuple(str(n.get("ref")) for n in el.findall("successor")),
+        predecessors=tuple(str(n.get("ref")) for n in el.findall("predecessor")),
+        adjacent_left=same_dir("adjacentLeft"), adjacent_right=same_dir("adjacentRight"),
+        kind=" ".join((n.text or "").strip() for n in el.findall("laneletType")).strip())
 
 
 #: Road type of the NGSIM sites by the location part of a CommonRoad benchmark id, for files
@@ -76,8 +89,8 @@ def scenario_type(tags: tuple[str, ...], benchmark_id: str = "") -> str:
     return NGSIM_SITES.get(site, "other")
 
 
-def load_commonroad(path: Path | str) -> tuple[Trajectories, list[Lanelet]]:
-    """Read one scenario file."""
+def load_commonroad(path: Path | str) -> tuple[Trajectories, LaneMap]:
+    """Read one scenario file: its trajectories and its lane map."""
     path = Path(path)
     try:
         root = ET.parse(path).getroot()
@@ -90,51 +103,69 @@ def load_commonroad(path: Path | str) -> tuple[Trajectories, list[Lanelet]]:
     except ValueError:
         raise ReplayFormatError(f"{path}: <commonRoad> attribute timeStepSize is missing or "
                                 "not a number") from None
+    if not 0.0 < dt_s <= 10.0:
+        raise ReplayFormatError(f"{path}: <commonRoad> attribute timeStepSize = {dt_s} is not a "
+                                "step in seconds (0 < dt <= 10)")
     tags_node = root.find("scenarioTags")
     tags = (tuple(child.tag for child in tags_node) if tags_node is not None
             else tuple(root.get("tags", "").split()))  # 2018b: a root attribute
-    lanelets = [Lanelet(str(el.get("id")), np.concatenate([
-        _points(path, f"lanelet {el.get('id')}", el.find("leftBound")),
-        _points(path, f"lanelet {el.get('id')}", el.find("rightBound"))[::-1]]))
-        for el in root.findall("lanelet")]
+    lane_map = LaneMap([_lanelet(path, el) for el in root.findall("lanelet")])
     obstacles = root.findall("dynamicObstacle") + [
         el for el in root.findall("obstacle") if (el.findtext("role") or "").strip() == "dynamic"]
     rows: dict[str, list[object]] = {k: [] for k in (
         "vehicle_id", "step", "x_m", "y_m", "heading_rad", "speed_mps", "accel_mps2",
-        "length_m", "width_m", "lane")}
+        "length_m", "width_m", "lane", "source_row")}
+    dropped: dict[str, int] = {}
+    state_no = 0
     for obs in obstacles:
         vid = str(obs.get("id"))
+        kind = (obs.findtext("type") or "").strip()
         rect = obs.find("shape/rectangle")
+        states = [obs.find("initialState"), *obs.findall("trajectory/state")]
+        if kind in ("pedestrian", "bicycle") or rect is None:
+            reason = (f"obstacle of type {kind} (not a vehicle)" if rect is not None
+                      else "obstacle without a rectangle shape")
+            dropped[reason] = dropped.get(reason, 0) + len(states)
+            continue
         length = _float(path, f"obstacle {vid} shape", rect, "length")
         width = _float(path, f"obstacle {vid} shape", rect, "width")
-        states = [obs.find("initialState"), *obs.findall("trajectory/state")]
+        times: list[float] = []
+        numbers: list[int] = []
         for k, st in enumerate(states):
             where = f"obstacle {vid} state {k}"
             if st is None:
                 raise ReplayFormatError(f"{path}: obstacle {vid}: missing <initialState>")
+            state_no += 1
             step = _float(path, where, st, "time/exact")
+            times.append(step)
+            numbers.append(k)
+            speed = _float(path, where, st, "velocity/exact")
+            if speed < -0.5:  # CommonRoad speeds are signed along the heading
+                raise ReplayFormatError(f"{path}: {where}, field velocity/exact: {speed} m/s: "
+                                        "reversing is not supported")
             rows["vehicle_id"].append(vid)
             rows["step"].append(round(step))
             rows["x_m"].append(_float(path, where, st, "position/point/x"))
             rows["y_m"].append(_float(path, where, st, "position/point/y"))
             rows["heading_rad"].append(_float(path, where, st, "orientation/exact"))
-            rows["speed_mps"].append(_float(path, where, st, "velocity/exact"))
+            rows["speed_mps"].append(max(speed, 0.0))
             accel = st.find("acceleration/exact")
             rows["accel_mps2"].append(
                 _float(path, where, st, "acceleration/exact") if accel is not None else 0.0)
             rows["length_m"].append(length)
             rows["width_m"].append(width)
             rows["lane"].append("")
+            rows["source_row"].append(state_no)
+        check_time_order(str(path), f"obstacle {vid}", [state_no - len(times) + 1 + k
+                                                        for k in numbers], times, "time/exact")
     if not rows["step"]:
         raise ReplayFormatError(f"{path}: no dynamic obstacles")
     xy = np.stack([np.asarray(rows["x_m"], dtype=float), np.asarray(rows["y_m"], dtype=float)],
                   axis=1)
-    lane = np.full(xy.shape[0], "", dtype=object)
-    for ll in lanelets:  # first lanelet containing the point wins
-        free = lane == ""
-        lane[free & inside(ll.polygon_m, xy)] = ll.id
-    rows["lane"] = list(lane)
-    kind = scenario_type(tags, root.get("benchmarkID", ""))
-    table = sorted_table(rows, dt_s=dt_s, source=str(path), scenario_type=kind,
-                         tags=tags)
-    return table, lanelets
+    rows["lane"] = list(lane_map.locate(xy, np.asarray(rows["heading_rad"], dtype=float)))
+    kind_of_road = scenario_type(tags, root.get("benchmarkID", ""))
+    table = sorted_table(rows, dt_s=dt_s, source=str(path), scenario_type=kind_of_road,
+                         tags=tags, dropped=dropped, id_column="obstacle id",
+                         step_column="time/exact")
+    check_speed_units(table, "velocity/exact", "m/s")
+    return table, lane_map

@@ -1,7 +1,9 @@
-"""One table type for recorded trajectories, whatever file they came from."""
+"""One table type for recorded trajectories, whatever file they came from, and the checks
+every loader shares (duplicates, time order, units)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
 
@@ -9,6 +11,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+
+#: Recorded speed / speed from the displacement between consecutive states: outside this
+#: band (median over a vehicle's moving steps) the speed column is not in the unit the
+#: format says (ft/s read as m/s gives 0.30, m/s read as ft/s 3.28, km/h read as m/s 3.6).
+SPEED_RATIO_BAND = (0.6, 1.6)
+#: Displacements below this per step [m] say nothing about the speed unit (standstill noise).
+_MOVING_M = 0.2
 
 
 class ReplayFormatError(ValueError):
@@ -18,7 +27,7 @@ class ReplayFormatError(ValueError):
 
 @dataclass(frozen=True)
 class Trajectories:
-    """Rows = (vehicle, time step) states, sorted by step, then vehicle id. SI units;
+    """Rows = (vehicle, time step) states, sorted by segment, step, then vehicle id. SI units;
     positions are the centre of the vehicle's rectangle in a local Cartesian frame."""
 
     vehicle_id: tuple[str, ...]
@@ -39,6 +48,17 @@ class Trajectories:
     scenario_type: str
     """What kind of road (e.g. "highway", "urban intersection"), from the file's tags."""
     tags: tuple[str, ...] = field(default_factory=tuple)
+    segment: NDArray[np.int64] | None = None
+    """(S,) recording segment: states of different segments were never on the road together
+    (NGSIM exports that concatenate two recording periods with one frame numbering); None
+    means one segment."""
+    leader_id: tuple[str, ...] | None = None
+    """(S,) the recorded leader's vehicle id ("" none), where the format records it (NGSIM
+    Preceding); None: leaders are found geometrically."""
+    source_row: NDArray[np.int64] | None = None
+    """(S,) line (or state index) in the file that gave each row, for messages."""
+    dropped: Mapping[str, int] = field(default_factory=dict)
+    """What the loader skipped, by reason, with counts (nothing is dropped silently)."""
 
     def __post_init__(self) -> None:
         n = len(self.vehicle_id)
@@ -47,46 +67,128 @@ class Trajectories:
             if np.shape(getattr(self, name)) != (n,):
                 raise ValueError(f"Trajectories.{name} must have shape ({n},), got "
                                  f"{np.shape(getattr(self, name))}")
-        if len(self.lane) != n:
-            raise ValueError(f"Trajectories.lane must have {n} entries, got {len(self.lane)}")
+        for name in ("lane", "leader_id"):
+            value = getattr(self, name)
+            if value is not None and len(value) != n:
+                raise ValueError(f"Trajectories.{name} must have {n} entries, got {len(value)}")
+        for name in ("segment", "source_row"):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (n,):
+                raise ValueError(f"Trajectories.{name} must have shape ({n},)")
 
     @property
     def n_rows(self) -> int:
         return len(self.vehicle_id)
 
     @property
+    def n_vehicles(self) -> int:
+        return len(set(self.vehicle_id))
+
+    @property
     def time_s(self) -> FloatArray:
         return np.asarray(self.step * self.dt_s, dtype=float)
 
+    @property
+    def segments(self) -> NDArray[np.int64]:
+        """(S,) segment of every row (zeros when the table has one)."""
+        return (np.zeros(self.n_rows, dtype=np.int64) if self.segment is None
+                else self.segment)
+
     def steps(self) -> NDArray[np.int64]:
-        """The distinct time steps, ascending."""
+        """The distinct time steps, ascending (of every segment together)."""
         return np.unique(self.step)
 
-    def rows_at(self, step: int) -> NDArray[np.int64]:
-        """Row indices of the given step (sorted by vehicle id)."""
-        lo, hi = np.searchsorted(self.step, [step, step + 1])
+    def rows_at(self, step: int, segment: int = 0) -> NDArray[np.int64]:
+        """Row indices of the given step of ``segment`` (sorted by vehicle id)."""
+        seg = self.segments
+        key = seg * (int(self.step.max()) + 2) + self.step
+        target = segment * (int(self.step.max()) + 2) + step
+        lo, hi = np.searchsorted(key, [target, target + 1])
         return np.arange(lo, hi, dtype=np.int64)
+
+    def row_name(self, row: int) -> str:
+        """"row 17" (the file's line / state) for messages."""
+        if self.source_row is None:
+            return f"state {row}"
+        return f"row {int(self.source_row[row])}"
 
 
 def sorted_table(rows: dict[str, list[object]], *, dt_s: float, source: str,
-                 scenario_type: str, tags: tuple[str, ...] = ()) -> Trajectories:
-    """Build a :class:`Trajectories` from column lists in any row order; a (vehicle, step)
-    pair given twice raises :class:`ReplayFormatError`."""
+                 scenario_type: str, tags: tuple[str, ...] = (),
+                 dropped: Mapping[str, int] | None = None,
+                 id_column: str = "vehicle_id", step_column: str = "step") -> Trajectories:
+    """Build a :class:`Trajectories` from column lists in any row order. Optional columns:
+    ``segment``, ``leader_id``, ``source_row``. A (segment, vehicle, step) given twice raises
+    :class:`ReplayFormatError` naming both rows and the id/step columns."""
     ids = [str(v) for v in rows["vehicle_id"]]
+    n = len(ids)
     step = np.asarray(rows["step"], dtype=np.int64)
-    order = np.lexsort((np.asarray(ids), step))
-    key = [(step[i], ids[i]) for i in order]
-    for a, b in pairwise(key):
-        if a == b:
-            raise ReplayFormatError(f"{source}: vehicle {a[1]} has two states at step {a[0]}")
-    pick = [ids[i] for i in order]
+    segment = np.asarray(rows.get("segment", [0] * n), dtype=np.int64)
+    line = np.asarray(rows.get("source_row", list(range(n))), dtype=np.int64)
+    order = np.lexsort((np.asarray(ids), step, segment))
+    for a, b in pairwise(order.tolist()):
+        if (segment[a], step[a], ids[a]) == (segment[b], step[b], ids[b]):
+            first, second = sorted((int(line[a]), int(line[b])))
+            raise ReplayFormatError(
+                f"{source}: row {second}, columns {id_column}/{step_column}: duplicate state "
+                f"(row {first} is the same state): vehicle {ids[a]} has two states at step "
+                f"{step[a]}")
 
     def col(name: str) -> FloatArray:
         return np.asarray(rows[name], dtype=float)[order]
 
+    leader = rows.get("leader_id")
     return Trajectories(
-        vehicle_id=tuple(pick), step=step[order], x_m=col("x_m"), y_m=col("y_m"),
-        heading_rad=col("heading_rad"), speed_mps=col("speed_mps"), accel_mps2=col("accel_mps2"),
-        length_m=col("length_m"), width_m=col("width_m"),
+        vehicle_id=tuple(ids[i] for i in order), step=step[order], x_m=col("x_m"),
+        y_m=col("y_m"), heading_rad=col("heading_rad"), speed_mps=col("speed_mps"),
+        accel_mps2=col("accel_mps2"), length_m=col("length_m"), width_m=col("width_m"),
         lane=tuple(str(rows["lane"][i]) for i in order), dt_s=dt_s, source=source,
-        scenario_type=scenario_type, tags=tags)
+        scenario_type=scenario_type, tags=tags,
+        segment=segment[order] if "segment" in rows else None,
+        leader_id=None if leader is None else tuple(str(leader[i]) for i in order),
+        source_row=line[order], dropped=dict(dropped or {}))
+
+
+def vehicle_order(t: Trajectories) -> NDArray[np.int64]:
+    """Row indices sorted by (segment, vehicle, step): each vehicle's states in time order."""
+    return np.lexsort((t.step, np.asarray(t.vehicle_id), t.segments))
+
+
+def check_speed_units(t: Trajectories, column: str, unit: str) -> None:
+    """Raise :class:`ReplayFormatError` when the recorded speeds disagree with the motion.
+
+    The median ratio, over all moving steps (consecutive states 1 step apart), of the recorded
+    speed to the speed from the displacement must lie in :data:`SPEED_RATIO_BAND` (a unit
+    error scales the whole column; single noisy vehicles do not count); the message names the
+    file, the first moving row and ``column``.
+    """
+    order = vehicle_order(t)
+    ids = np.asarray(t.vehicle_id)[order]
+    same = (ids[1:] == ids[:-1]) & (np.diff(t.step[order]) == 1)
+    dist = np.hypot(np.diff(t.x_m[order]), np.diff(t.y_m[order]))
+    moving = same & (dist > _MOVING_M)
+    if moving.sum() < 3:
+        return  # too little motion to judge
+    ratio = t.speed_mps[order][1:][moving] / (dist[moving] / t.dt_s)
+    med = float(np.median(ratio))
+    lo, hi = SPEED_RATIO_BAND
+    if not lo <= med <= hi:
+        row = int(order[1:][moving].min())
+        raise ReplayFormatError(
+            f"{t.source}: {t.row_name(row)}, column {column}: the recorded speeds are {med:.2f} "
+            f"times the speed of the motion (median over {int(moving.sum())} moving steps); "
+            f"expected {unit} (wrong units?)")
+
+
+def check_time_order(source: str, what: str, lines: list[int], times: list[float],
+                     column: str) -> None:
+    """States of one vehicle given in file order must have strictly increasing time."""
+    for k in range(1, len(times)):
+        if times[k] == times[k - 1]:
+            raise ReplayFormatError(
+                f"{source}: row {lines[k]}, column {column}: duplicate state: {what} has time "
+                f"{times[k]:g} twice (row {lines[k - 1]})")
+        if times[k] < times[k - 1]:
+            raise ReplayFormatError(
+                f"{source}: row {lines[k]}, column {column}: {what}'s time {times[k]:g} does "
+                f"not increase (row {lines[k - 1]} has {times[k - 1]:g}): non-monotone time")

@@ -1,0 +1,44 @@
+"""``rarl-safe replay FILE [--out DIR] [--map OSM]``: a recording through the risk estimator,
+the context recogniser and the shield (docs/replay.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def register(subparsers: argparse._SubParsersAction[Any]) -> None:
+    parser = subparsers.add_parser(
+        "replay",
+        help="replay a recorded scene (CommonRoad XML, NGSIM CSV, INTERACTION CSV + map) "
+             "through the risk estimator and the shield",
+        description="Detect the format of FILE, compute every vehicle's risk posterior, ask "
+        "the shield what it would have done had each human been shielded, score the context "
+        "recogniser against labels derived from the recorded motion, and write replay.json, "
+        "report.md and PNG plots to --out.")
+    parser.add_argument("file", type=Path, help="the recording")
+    parser.add_argument("--out", type=Path, default=Path("replay_out"),
+                        help="output folder (default replay_out)")
+    parser.add_argument("--map", type=Path, default=None, dest="map_path",
+                        help="Lanelet2 .osm map of an INTERACTION track file")
+    parser.add_argument("--seed", type=int, default=0, help="risk estimator seed (default 0)")
+    parser.add_argument("--risk-statistic", choices=("mean", "upper_quantile"),
+                        default="upper_quantile",
+                        help="posterior statistic the shield takes (default upper_quantile)")
+    parser.set_defaults(handler=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rarl_safe.replay import ReplayConfig, run_replay
+
+    cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
+    summary = run_replay(args.file, args.out, args.map_path, cfg)
+    keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
+    print(json.dumps({k: summary[k] for k in keys}))
+    ctx = summary["context"]
+    if ctx.get("samples"):
+        print(f"context accuracy {ctx['accuracy']:.3f} on {ctx['samples']} vehicle-steps")
+    print(f"wrote {args.out / 'replay.json'}, report.md and plots")
+    return 0

@@ -1,0 +1,27 @@
+"""One call from a recording file to the report folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rarl_safe.replay.analysis import replay
+from rarl_safe.replay.config import ReplayConfig
+from rarl_safe.replay.report import write_report
+from rarl_safe.replay.summary import summarise
+from scenarios.replay import load_recording
+
+
+def run_replay(path: Path | str, out: Path | str, map_path: Path | str | None = None,
+               cfg: ReplayConfig | None = None) -> dict[str, Any]:
+    """Load ``path`` (format detected; ``map_path``: an INTERACTION track file's Lanelet2
+    map), replay it and write replay.json, report.md and the plots into ``out``; returns the
+    content of replay.json."""
+    cfg = cfg or ReplayConfig()
+    table, lane_map, fmt = load_recording(path, map_path)
+    samples, scenes, extra = replay(table, lane_map, cfg)
+    summary = summarise(table, samples, cfg, fmt, extra)
+    if map_path is not None:
+        summary["map"] = str(map_path)
+    write_report(Path(out), summary, samples, scenes, lane_map, cfg, table.dt_s)
+    return summary
