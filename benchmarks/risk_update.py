@@ -9,7 +9,11 @@ Measured in one run:
   one libsumo step of the medium highway-merge scenario (when libsumo is available): with the
   default K = 64 particles, with K = 256, and with the members of ensemble weight 0 skipped
   (``EnsembleConfig.update_unweighted_members = False``); and its parts (features, particle
-  filter) at 20 vehicles.
+  filter) at 20 vehicles;
+- the same default 20-vehicle risk step timed *interleaved* with the libsumo steps (one risk
+  step after each SUMO step, ``*_interleaved_*`` keys): on a shared machine whose load
+  changes from second to second this ratio is the robust one, since both medians come from
+  the same seconds.
 
 Prints a table and writes JSON atomically. Usage:
 python benchmarks/risk_update.py [--repeats 50] [--out FILE]
@@ -74,8 +78,10 @@ def median_s(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def libsumo_step_s(repeats: int) -> float | None:
-    """Median wall time of one step of highway-merge-v0 at medium demand, after 60 s warm-up."""
+def libsumo_step_s(repeats: int, between: Callable[[], object] | None = None,
+                   ) -> tuple[float, float | None] | None:
+    """Median wall time of one step of highway-merge-v0 at medium demand, after 60 s warm-up,
+    and, when ``between`` is given, the median time of one call of it made after each step."""
     try:
         from scenarios.sumo import World
         from scenarios.sumo.reference import idm_accel
@@ -86,13 +92,17 @@ def libsumo_step_s(repeats: int) -> float | None:
         scene = world.start()
         while world.time_s < 60.0:
             scene = world.step(idm_accel(scene))
-        times = []
+        times, other = [], []
         for _ in range(repeats):
             accel = idm_accel(scene)
             start = time.perf_counter()
             scene = world.step(accel)
             times.append(time.perf_counter() - start)
-    return statistics.median(times)
+            if between is not None:
+                start = time.perf_counter()
+                between()
+                other.append(time.perf_counter() - start)
+    return statistics.median(times), statistics.median(other) if other else None
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -140,10 +150,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "pf_update_n20_k64_s": median_s(lambda: small_pf.update(small.ids, small_llr),
                                         args.repeats * 4),
     }
-    sumo = libsumo_step_s(args.repeats * 4)
+    timed = libsumo_step_s(args.repeats * 4)
+    sumo = timed[0] if timed else None
     result["libsumo_step_highway_medium_s"] = sumo
     for key in ("risk_step_n20", "risk_step_n20_k256", "risk_step_n20_weighted_members_only"):
         result[f"{key}_over_libsumo_step"] = result[f"{key}_s"] / sumo if sumo else None
+    interleaved = libsumo_step_s(args.repeats * 4, lambda: small_estimator.update(small))
+    if interleaved is not None and interleaved[1] is not None:
+        result["libsumo_step_interleaved_s"] = interleaved[0]
+        result["risk_step_n20_interleaved_s"] = interleaved[1]
+        result["risk_step_n20_interleaved_over_libsumo_step"] = interleaved[1] / interleaved[0]
     for key, value in result.items():
         if isinstance(value, float):
             print(f"{key:45s} {value * 1e3:10.3f} ms" if key.endswith("_s") else

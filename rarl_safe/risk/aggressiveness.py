@@ -55,6 +55,8 @@ class AggressivenessTracker:
         self._max_accel_row = self.grid_max_accel_mps2[None, :]
         self._brake_denominator = 2.0 * np.sqrt(self._max_accel_row * cfg.comfortable_decel_mps2)
         self._log_uniform = -np.log(size)
+        self._prior_score = float((np.exp(np.full((1, size), self._log_uniform))
+                                   @ self.grid_score)[0])
         self.ids: tuple[str, ...] = ()
         self.log_posterior = np.zeros((0, size))
         # The previous step's state of each tracked vehicle: what its reported accel answered.
@@ -67,7 +69,10 @@ class AggressivenessTracker:
                              gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
         """(H, G) IDM acceleration of H vehicles under each of the G grid parameters."""
         v = speed_mps[:, None]
-        free = 1.0 - (v / self._desired_speed_row) ** 4
+        ratio = v / self._desired_speed_row
+        ratio *= ratio
+        ratio *= ratio  # (v / v0)^4 by two squarings: a fraction of the cost of a power
+        free = np.subtract(1.0, ratio, out=ratio)
         brake = (v * closing_mps[:, None]) / self._brake_denominator
         desired_gap = self.cfg.standstill_gap_m + np.maximum(0.0, v * self._headway_row + brake)
         interaction = (desired_gap / np.maximum(gap_m, 0.1)[:, None]) ** 2
@@ -85,15 +90,17 @@ class AggressivenessTracker:
         ids = tuple(ids)
         size = self.grid_score.size
         if ids == self.ids:  # the same humans as last step: no realignment
-            log_post = self._absorb(self.log_posterior, self._prev_speed_mps,
-                                    self._prev_closing_mps, self._prev_gap_m,
-                                    self._prev_has_leader, accel_mps2)
+            log_post, score = self._absorb(self.log_posterior, self._prev_speed_mps,
+                                           self._prev_closing_mps, self._prev_gap_m,
+                                           self._prev_has_leader, accel_mps2)
         else:
             kept_new, kept_old, fresh = realign(self.ids, ids)
             log_post = np.empty((len(ids), size))
+            score = np.empty(len(ids))
             log_post[fresh] = self._log_uniform
+            score[fresh] = self._prior_score
             if kept_new.size:
-                log_post[kept_new] = self._absorb(
+                log_post[kept_new], score[kept_new] = self._absorb(
                     self.log_posterior[kept_old], self._prev_speed_mps[kept_old],
                     self._prev_closing_mps[kept_old], self._prev_gap_m[kept_old],
                     self._prev_has_leader[kept_old], accel_mps2[kept_new])
@@ -104,17 +111,28 @@ class AggressivenessTracker:
         self._prev_closing_mps = np.where(has, closing_mps, 0.0)
         self._prev_gap_m = np.where(has, gap_m, 1.0)
         self._prev_has_leader = has
-        return self.scores()
+        return score
 
     def _absorb(self, log_prior: FloatArray, speed_mps: FloatArray, closing_mps: FloatArray,
-                gap_m: FloatArray, has_leader: BoolArray, accel_mps2: FloatArray) -> FloatArray:
-        """(H, G) normalised log-posterior after one observed acceleration per vehicle."""
+                gap_m: FloatArray, has_leader: BoolArray, accel_mps2: FloatArray,
+                ) -> tuple[FloatArray, FloatArray]:
+        """(H, G) normalised log-posterior after one observed acceleration per vehicle, and
+        the (H,) scores under it (:meth:`scores`, from the same exponentials: the posterior is
+        ``exp(u) / sum exp(u)`` of the max-shifted log-posterior ``u``)."""
         pred = self.predicted_accel_mps2(speed_mps, closing_mps, gap_m, has_leader)
-        resid = (accel_mps2[:, None] - pred) / self.cfg.accel_noise_mps2
-        updated = (1.0 - self.cfg.forgetting) * log_prior - 0.5 * resid**2
+        resid = np.subtract(accel_mps2[:, None], pred, out=pred)
+        resid /= self.cfg.accel_noise_mps2
+        resid *= resid
+        resid *= 0.5
+        updated = (1.0 - self.cfg.forgetting) * log_prior
+        updated -= resid
         updated -= updated.max(axis=1, keepdims=True)
-        updated -= np.log(np.exp(updated).sum(axis=1, keepdims=True))
-        return updated
+        unnormalised = np.exp(updated)
+        total = unnormalised.sum(axis=1)
+        updated -= np.log(total)[:, None]
+        score = unnormalised @ self.grid_score
+        score /= total
+        return updated, score
 
     def posterior(self) -> FloatArray:
         """(H, G) posterior probabilities of the tracked vehicles over the grid."""

@@ -12,7 +12,7 @@ scipy's L-BFGS, imported when it runs.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -40,17 +40,31 @@ BIN_EDGES: tuple[tuple[float, ...], ...] = (
     (0.01, 0.02, 0.05, 0.1, 0.2, 0.5),  # yaw rate
     (0.5, 1.5, 2.5, 3.5),  # lateral neighbours
     (0.5, 1.5, 2.5),  # lane index
+    _GAPS,  # conflict point
+    (0.5, 1.5, 2.5, 4.5),  # conflict foes
+    (0.5,),  # in junction
+    _GAPS,  # lane remaining
 )
+EDGES_BY_NAME: dict[str, tuple[float, ...]] = dict(
+    zip(CONTEXT_FEATURE_NAMES, BIN_EDGES, strict=True))
 
 
-def design(features: FloatArray, mean: FloatArray, std: FloatArray) -> FloatArray:
-    """(S, P) basis: intercept, standardised features, one-hot bins of every feature."""
+def design(features: FloatArray, mean: FloatArray, std: FloatArray,
+           names: tuple[str, ...] = CONTEXT_FEATURE_NAMES) -> FloatArray:
+    """(S, P) basis: intercept, standardised features, one-hot bins of every feature
+    (``features`` has one column per entry of ``names``)."""
     x = np.asarray(features, dtype=float)
     blocks = [np.ones((x.shape[0], 1)), (x - mean) / std]
-    for j, edges in enumerate(BIN_EDGES):
+    for j, name in enumerate(names):
+        edges = EDGES_BY_NAME[name]
         which = np.searchsorted(np.asarray(edges), x[:, j], side="right")
         blocks.append(np.eye(len(edges) + 1)[which])
     return np.concatenate(blocks, axis=1)
+
+
+def n_basis(names: tuple[str, ...]) -> int:
+    """Number of basis functions of :func:`design` for the features ``names``."""
+    return 1 + len(names) + sum(len(EDGES_BY_NAME[n]) + 1 for n in names)
 
 
 def softmax(logits: FloatArray) -> FloatArray:
@@ -68,18 +82,35 @@ class ContextParams:
     weights: FloatArray
     """(P, 8) weights of the basis per context."""
     source: str
+    feature_names: tuple[str, ...] = CONTEXT_FEATURE_NAMES
+    """The features the recogniser reads (a subset of :data:`CONTEXT_FEATURE_NAMES`, in its
+    order: recognisers fitted before the junction features read the first 13)."""
+    _columns: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+    _scorer: _Scorer = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        unknown = [n for n in self.feature_names if n not in EDGES_BY_NAME]
+        if unknown:
+            raise ValueError(f"ContextParams.feature_names has unknown features {unknown}; "
+                             f"known: {CONTEXT_FEATURE_NAMES}")
+        columns = np.array([CONTEXT_FEATURE_NAMES.index(n) for n in self.feature_names])
+        object.__setattr__(self, "_columns", columns)
+        object.__setattr__(self, "_scorer", _Scorer(self))
 
     def probabilities(self, features: FloatArray) -> FloatArray:
-        """(N, 8) probability of each context (order :data:`CONTEXT_NAMES`)."""
+        """(N, 8) probability of each context (order :data:`CONTEXT_NAMES`); ``features`` has
+        the tracker's columns (:data:`CONTEXT_FEATURE_NAMES`) or exactly ``feature_names``."""
         x = np.asarray(features, dtype=float)
-        if x.ndim != 2 or x.shape[1] != len(CONTEXT_FEATURE_NAMES):
-            raise ValueError(f"context features must have shape (N, "
+        names = self.feature_names
+        if x.ndim == 2 and x.shape[1] == len(CONTEXT_FEATURE_NAMES) != len(names):
+            x = x[:, self._columns]
+        elif x.ndim != 2 or x.shape[1] != len(names):
+            raise ValueError(f"context features must have shape (N, {len(names)}) or (N, "
                              f"{len(CONTEXT_FEATURE_NAMES)}), got {x.shape}")
         if not np.isfinite(x).all():
             i, j = (int(k) for k in np.argwhere(~np.isfinite(x))[0])
-            raise ValueError(f"context features[{i}, {j}] ('{CONTEXT_FEATURE_NAMES[j]}') "
-                             f"must be finite")
-        return softmax(design(x, self.feature_mean, self.feature_std) @ self.weights)
+            raise ValueError(f"context features[{i}, {j}] ('{names[j]}') must be finite")
+        return softmax(self._scorer.logits(x))
 
     def predict(self, features: FloatArray) -> NDArray[np.int64]:
         """(N,) most probable context index."""
@@ -88,26 +119,65 @@ class ContextParams:
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({
-            "feature_names": list(CONTEXT_FEATURE_NAMES), "classes": list(CONTEXT_NAMES),
-            "bin_edges": [list(e) for e in BIN_EDGES], "feature_mean": self.feature_mean.tolist(),
+            "feature_names": list(self.feature_names), "classes": list(CONTEXT_NAMES),
+            "bin_edges": [list(EDGES_BY_NAME[n]) for n in self.feature_names],
+            "feature_mean": self.feature_mean.tolist(),
             "feature_std": self.feature_std.tolist(), "weights": self.weights.tolist(),
             "source": self.source}, indent=1))
 
     @classmethod
     def from_json_dict(cls, data: dict[str, Any]) -> ContextParams:
-        if (tuple(data.get("feature_names", ())) != CONTEXT_FEATURE_NAMES
+        names = tuple(data.get("feature_names", ()))
+        if (any(n not in EDGES_BY_NAME for n in names)
+                or list(names) != [n for n in CONTEXT_FEATURE_NAMES if n in names]
                 or tuple(data.get("classes", ())) != CONTEXT_NAMES
-                or [tuple(e) for e in data.get("bin_edges", [])] != list(BIN_EDGES)):
+                or [tuple(e) for e in data.get("bin_edges", [])]
+                != [EDGES_BY_NAME[n] for n in names]):
             raise ValueError("context parameters do not match this version's features, "
                              "classes or bins: refit them (python -m rarl_safe.risk.evaluate "
                              "--refit)")
         weights = np.asarray(data["weights"], dtype=float)
-        n_basis = 1 + len(CONTEXT_FEATURE_NAMES) + sum(len(e) + 1 for e in BIN_EDGES)
-        if weights.shape != (n_basis, len(CONTEXT_NAMES)) or not np.isfinite(weights).all():
+        size = n_basis(names)
+        if weights.shape != (size, len(CONTEXT_NAMES)) or not np.isfinite(weights).all():
             raise ValueError(f"context weights must be finite with shape "
-                             f"({n_basis}, {len(CONTEXT_NAMES)}), got {weights.shape}")
+                             f"({size}, {len(CONTEXT_NAMES)}), got {weights.shape}")
         return cls(np.asarray(data["feature_mean"], dtype=float),
-                   np.asarray(data["feature_std"], dtype=float), weights, str(data["source"]))
+                   np.asarray(data["feature_std"], dtype=float), weights, str(data["source"]),
+                   names)
+
+
+class _Scorer:
+    """``design(x) @ weights`` without building the one-hot basis: the bin of every feature
+    from one comparison with a padded edge table, the bins' weight rows gathered and summed,
+    the standardisation folded into the linear weights (equal up to rounding: at tens of
+    vehicles per step the cost is the number of numpy calls, about 60 for :func:`design`)."""
+
+    def __init__(self, params: ContextParams) -> None:
+        names, weights = params.feature_names, params.weights
+        c = len(names)
+        widest = max((len(EDGES_BY_NAME[n]) for n in names), default=0)
+        self.edges = np.full((1, c, widest), np.inf)
+        starts = []
+        row = 1 + c
+        for j, name in enumerate(names):
+            edges = EDGES_BY_NAME[name]
+            self.edges[0, j, :len(edges)] = edges
+            starts.append(row)
+            row += len(edges) + 1
+        self.starts = np.asarray(starts, dtype=np.int64)
+        linear = weights[1:1 + c] / params.feature_std[:, None]
+        self.linear = linear
+        self.intercept = weights[0] - params.feature_mean @ linear
+        self.weights = weights
+
+    def logits(self, x: FloatArray) -> FloatArray:
+        """(N, 8) logits of the (N, C) finite features ``x``."""
+        rows = np.count_nonzero(self.edges <= x[:, :, None], axis=2)  # searchsorted "right"
+        rows += self.starts
+        out = x @ self.linear
+        out += self.intercept
+        out += self.weights[rows].sum(axis=1)
+        return np.asarray(out)
 
 
 def load_default_context_params() -> ContextParams:
@@ -122,13 +192,18 @@ def load_default_context_params() -> ContextParams:
 
 def fit_context(features: FloatArray, labels: NDArray[np.integer[Any]],
                 rng: np.random.Generator, *, l2: float = 1e-4, max_samples: int = 80_000,
-                source: str = "") -> ContextParams:
-    """Maximum-penalised-likelihood fit on (S, C) features and (S,) labels in 0..7 (a random
-    subsample of ``max_samples`` rows drawn with ``rng`` keeps memory bounded)."""
+                source: str = "",
+                feature_names: tuple[str, ...] = CONTEXT_FEATURE_NAMES) -> ContextParams:
+    """Maximum-penalised-likelihood fit on (S, C) features (one column per entry of
+    ``feature_names``) and (S,) labels in 0..7 (a random subsample of ``max_samples`` rows
+    drawn with ``rng`` keeps memory bounded)."""
     from scipy.optimize import minimize
 
     x = np.asarray(features, dtype=float)
     y = np.asarray(labels, dtype=np.int64)
+    if x.ndim != 2 or x.shape[1] != len(feature_names):
+        raise ValueError(f"context features must have shape (S, {len(feature_names)}) for "
+                         f"feature_names {feature_names}, got {x.shape}")
     if x.shape[0] != y.shape[0] or ((y < 0) | (y >= len(CONTEXT_NAMES))).any():
         raise ValueError("context labels must be one per row and lie in 0..7")
     if x.shape[0] > max_samples:
@@ -136,7 +211,7 @@ def fit_context(features: FloatArray, labels: NDArray[np.integer[Any]],
         x, y = x[keep], y[keep]
     mean, std = x.mean(axis=0), x.std(axis=0)
     std = np.where(std > 1e-12, std, 1.0)
-    basis = design(x, mean, std)
+    basis = design(x, mean, std, feature_names)
     onehot = np.eye(len(CONTEXT_NAMES))[y]
     n, p = basis.shape
     k = len(CONTEXT_NAMES)
@@ -154,7 +229,7 @@ def fit_context(features: FloatArray, labels: NDArray[np.integer[Any]],
 
     res = minimize(loss, np.zeros(p * k), jac=True, method="L-BFGS-B",
                    options={"maxiter": 300})
-    return ContextParams(mean, std, np.asarray(res.x).reshape(p, k), source)
+    return ContextParams(mean, std, np.asarray(res.x).reshape(p, k), source, feature_names)
 
 
 def confusion(true: NDArray[np.integer[Any]], pred: NDArray[np.integer[Any]]) -> NDArray[np.int64]:

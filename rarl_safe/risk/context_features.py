@@ -4,13 +4,17 @@ The recogniser (:mod:`rarl_safe.risk.context`) maps these to the eight context l
 SUMO bridge. Inputs are the :class:`~rarl_safe.risk.scene.RiskScene` arrays plus, where the
 scene has them (the SUMO ``Scene`` does), ``pair_kind`` (what each leader row is: a vehicle,
 a red/yellow light, a pedestrian crossing, a junction conflict point, a lane end, a blocked
-exit), ``lane_ids`` (to tell a lane change from a change of edge) and ``lat_pairs``
-(neighbours on the adjacent lanes). Without them every stationary obstacle counts as
-"other", lane changes are read from the lane index alone and there are no lateral neighbours.
-Own history (heading, lane) is kept per vehicle id.
+exit), ``lane_ids`` (to tell a lane change from a change of edge, and a junction-internal
+lane from a road), ``lat_pairs`` (neighbours on the adjacent lanes) and ``conflicts`` with
+``conflict_ego_dist_m`` (vehicles whose junction paths cross the ego's ahead, whether or not
+the ego yields to them). Without them every stationary obstacle counts as "other", lane
+changes are read from the lane index alone and there are no lateral neighbours, junctions or
+conflicts. Own history (heading, lane) is kept per vehicle id.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,8 +47,19 @@ CONTEXT_FEATURE_NAMES: tuple[str, ...] = (
     "yaw_rate_radps",  # |heading change| / dt, heading from the front bumper's motion
     "lateral_neighbours",
     "lane_index",
+    # junction geometry ahead: what tells a roundabout entry (no priority over the ring
+    # traffic, a curved entry lane) from car following when no foe is yielded to yet
+    "conflict_point_m",  # closest conflict point with any foe, yielding or not
+    "conflict_foes",  # number of foes whose junction paths cross the ego's ahead
+    "in_junction",  # 1 on a junction-internal lane (lane id starting with ":")
+    # distance to the end of the lane (where junctions are), from lane lengths learned
+    # online: the farthest position at which a tracked vehicle was last seen on a lane id
+    "lane_remaining_m",
 )
+#: The first 13 features: what recognisers fitted before the junction features read.
+LEGACY_CONTEXT_FEATURE_NAMES: tuple[str, ...] = CONTEXT_FEATURE_NAMES[:13]
 GAP_CAP_M = 150.0
+FOES_CAP = 10.0
 HEADWAY_CAP_S = 10.0
 SINCE_CAP_S = 10.0
 
@@ -67,6 +82,11 @@ class ContextFeatureTracker:
         self.lane_key: list[str] = []
         self.lane_index = np.zeros(0, dtype=np.int64)
         self.since_lc_s = np.zeros(0)
+        self.lane_full: list[str] = []
+        self.lane_pos_m = np.zeros(0)
+        self.lane_length_m: dict[str, float] = {}
+        """Learned lane lengths: the farthest position a vehicle was last seen at on a lane
+        id before it left it (lane ids of one network; kept across episodes)."""
 
     def extract(self, checked: CheckedScene, raw: object) -> FloatArray:
         """(N, C) context features of this step; ``raw`` is the scene object itself (read for
@@ -93,18 +113,26 @@ class ContextFeatureTracker:
         if lat_attr is not None and np.size(lat_attr):
             lat = np.asarray(lat_attr, dtype=np.int64).reshape(-1, 2)
             np.add.at(lateral, lat[lat[:, 0] < n, 0], 1.0)
-        yaw, since = self._history(checked, raw)
+        yaw, since, in_junction, remaining = self._history(checked, raw)
+        conflict_m, foes = _conflicts(n, raw)
         return np.stack([
             speed, checked.accel_mps2, np.clip(headway, -HEADWAY_CAP_S, HEADWAY_CAP_S),
             leader_gap, gap_of(KIND_RED, KIND_YELLOW), gap_of(KIND_PEDESTRIAN),
             gap_of(KIND_CONFLICT, KIND_EXIT_BLOCKED), gap_of(KIND_LANE_END), gap_of(-1),
-            since, yaw, lateral, checked.lane_index.astype(float)], axis=1)
+            since, yaw, lateral, checked.lane_index.astype(float), conflict_m, foes,
+            in_junction, remaining], axis=1)
 
-    def _history(self, checked: CheckedScene, raw: object) -> tuple[FloatArray, FloatArray]:
+    def _history(self, checked: CheckedScene, raw: object,
+                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         n = checked.n
+        pos_attr = getattr(raw, "lane_pos_m", None)
+        pos = (np.asarray(pos_attr, dtype=float).reshape(-1) if pos_attr is not None
+               and np.size(pos_attr) == n else np.full(n, np.nan))
         lane_attr = getattr(raw, "lane_ids", None)
-        keys = ([str(s).rsplit("_", 1)[0] for s in lane_attr]
-                if lane_attr is not None and len(lane_attr) == n else [""] * n)
+        lanes = ([str(s) for s in lane_attr] if lane_attr is not None and len(lane_attr) == n
+                 else [""] * n)
+        keys = [s.rsplit("_", 1)[0] for s in lanes]
+        in_junction = np.array([s[:1] == ":" for s in lanes], dtype=float).reshape(n)
         kept_new, kept_old, _ = realign(self.ids, checked.ids)
         heading = np.zeros(n)
         yaw = np.zeros(n)
@@ -125,12 +153,44 @@ class ContextFeatureTracker:
             yaw[kept_new] = 0.8 * self.yaw_rate_radps[kept_old] + 0.2 * raw_rate
             since[kept_new] = np.minimum(self.since_lc_s[kept_old] + self.dt_s, SINCE_CAP_S)
             prev_lane[kept_new] = self.lane_index[kept_old]
+            lengths, old_pos = self.lane_length_m, self.lane_pos_m.tolist()
             for i, j in zip(kept_new.tolist(), kept_old.tolist(), strict=True):
                 prev_key[i] = self.lane_key[j]
+                left = self.lane_full[j]
+                if left != lanes[i] and left and math.isfinite(old_pos[j]):
+                    lengths[left] = max(lengths.get(left, 0.0), old_pos[j])
         changed = (prev_lane >= 0) & (prev_lane != checked.lane_index) & np.array(
             [a == b for a, b in zip(keys, prev_key, strict=True)], dtype=bool)
         since[changed] = 0.0
         self.ids, self.xy_m, self.heading_rad = checked.ids, checked.xy_m.copy(), heading
         self.yaw_rate_radps, self.lane_key = yaw, keys
         self.lane_index, self.since_lc_s = checked.lane_index.copy(), since
-        return np.minimum(yaw, 2.0), since
+        self.lane_full, self.lane_pos_m = lanes, pos
+        known = [self.lane_length_m.get(s, math.nan) for s in lanes]
+        remaining = np.asarray(known, dtype=float).reshape(n) - pos
+        remaining = np.where(np.isfinite(remaining), np.clip(remaining, 0.0, GAP_CAP_M),
+                             GAP_CAP_M)
+        return np.minimum(yaw, 2.0), since, in_junction, remaining
+
+
+def _conflicts(n: int, raw: object) -> tuple[FloatArray, FloatArray]:
+    """Per vehicle: distance [m] to its closest junction conflict point (capped) and the number
+    of foes whose paths cross its own ahead (capped), from the scene's optional ``conflicts``
+    (C, 2) [ego, foe] and ``conflict_ego_dist_m`` (C,)."""
+    dist = np.full(n, GAP_CAP_M)
+    foes = np.zeros(n)
+    rows, ego_m = getattr(raw, "conflicts", None), getattr(raw, "conflict_ego_dist_m", None)
+    if rows is None or ego_m is None or np.size(rows) == 0:
+        return dist, foes
+    pairs = np.asarray(rows, dtype=np.int64).reshape(-1, 2)
+    d = np.asarray(ego_m, dtype=float).reshape(-1)
+    if d.shape[0] != pairs.shape[0]:
+        raise ValueError(f"conflict_ego_dist_m has {d.shape[0]} entries for "
+                         f"{pairs.shape[0]} conflicts rows")
+    ego = pairs[:, 0]
+    ok = (ego >= 0) & (ego < n) & np.isfinite(d)
+    np.minimum.at(dist, ego[ok], np.clip(d[ok], 0.0, GAP_CAP_M))
+    if ok.any():  # one count per distinct foe (a foe may cross the ego's path twice)
+        distinct = np.unique(pairs[ok], axis=0)
+        np.add.at(foes, distinct[:, 0], 1.0)
+    return dist, np.minimum(foes, FOES_CAP)

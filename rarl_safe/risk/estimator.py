@@ -7,7 +7,6 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk.calibration import calibrate
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import (
     ModelEstimate,
@@ -17,8 +16,8 @@ from rarl_safe.risk.estimate import (
     normal_quantile,
 )
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
+from rarl_safe.risk.fused import KALMAN, PF, MemberMaps, Projection, logistic_member
 from rarl_safe.risk.kalman import KalmanRisk
-from rarl_safe.risk.logistic import logistic_estimate
 from rarl_safe.risk.params import RiskParams
 from rarl_safe.risk.particle import ParticleFilter
 from rarl_safe.risk.scene import RiskScene, check_scene
@@ -52,12 +51,9 @@ class RiskEstimator:
         weights = np.asarray(chosen, dtype=float)
         self._run = [ens.update_unweighted_members or w > 0.0 for w in weights]
         self._weights = weights / weights.sum()
-        self._maps = [(float(a), float(b)) for a, b in params.member_calibration]
-        self._feature_mean, self._feature_std = params.feature_mean, params.feature_std
-        self._midpoint = 0.5 * (params.class_means[0] + params.class_means[1])
-        self._lda_direction = params.lda_direction
-        self._llr_scale, self._llr_bias = params.llr_scale, params.llr_bias
         self._z_quantile = normal_quantile(quantile)
+        self._projection = Projection(params, self.kalman.weighted_slope, self.kalman.offset)
+        self._maps = MemberMaps(np.asarray(params.member_calibration, dtype=float), self._run)
 
     def update(self, scene: RiskScene) -> RiskEstimate:
         """Extract this step's features from ``scene`` and update every vehicle's posterior."""
@@ -71,17 +67,15 @@ class RiskEstimator:
     def _update(self, ids: tuple[str, ...], features: FloatArray,
                 ids_checked: bool) -> RiskEstimate:
         raw = check_features(ids, features, FEATURE_NAMES, ids_checked)
-        standardised = (raw - self._feature_mean) / self._feature_std
-        run, maps = self._run, self._maps
+        design = self._projection.design(raw)
+        projected = self._projection.apply(design)  # every member's linear terms at once
+        run = self._run
         members: list[ModelEstimate | None] = [None, None, None]
         if run[0]:
-            llr = self._llr_scale * ((standardised - self._midpoint) @ self._lda_direction)
-            members[0] = self.particle.update(ids, llr + self._llr_bias)
+            members[0] = self.particle.update(ids, projected[:, PF])
         if run[1]:
-            members[1] = self.kalman.update(ids, standardised)
+            members[1] = self.kalman.update_projected(ids, projected[:, KALMAN])
         if run[2]:
-            members[2] = logistic_estimate(self.params, standardised, self.cfg.ensemble.quantile,
-                                           self._z_quantile)
-        members = [None if est is None else calibrate(est, *maps[k])
-                   for k, est in enumerate(members)]
-        return combine_weighted(ids, members, self._weights, self.cfg.ensemble)
+            members[2] = logistic_member(projected, design, self._z_quantile)
+        return combine_weighted(ids, self._maps.apply(members), self._weights,
+                                self.cfg.ensemble)

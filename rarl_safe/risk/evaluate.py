@@ -161,6 +161,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="replace the shipped parameters with the ones fitted here")
     parser.add_argument("--cache", type=Path, default=None,
                         help="folder to keep the SUMO rollouts in (.npz) and reuse them from")
+    parser.add_argument("--context-only", action="store_true",
+                        help="fit and score only the context recogniser (with all context "
+                             "features and, for comparison, the 13 older ones); --refit then "
+                             "replaces only context_params.json")
     parser.add_argument("--no-mobil", action="store_true",
                         help="AVs keep their lane (no reference MOBIL lane changes)")
     parser.add_argument("--replay-data", type=Path, default=None,
@@ -184,6 +188,8 @@ def run(args: argparse.Namespace) -> int:
     source = (f"SUMO {list(SCENARIOS)} x {list(DEMANDS)}, seeds {args.train_seeds} "
               f"(calibration seed {args.train_seeds[-1]}), {args.duration_s:.0f} s each, "
               f"reference IDM{'' if not mobil else ' + MOBIL'} AVs, labels {cfg.labels}")
+    if getattr(args, "context_only", False):
+        return run_context_only(args, train, test, source)
     params, metrics = evaluate(train, args.train_seeds[-1], test, cfg, source)
     context_params, metrics["context"] = context_metrics(train, test, SCENARIOS, source)
     if args.replay_data is not None:
@@ -202,6 +208,30 @@ def run(args: argparse.Namespace) -> int:
     print(f"context accuracy {metrics['context']['accuracy']:.3f} "
           f"(per family {json.dumps(metrics['context']['accuracy_by_family'])})")
     print(f"wrote {args.out / 'metrics.json'}" + (" and reliability.png" if plotted else ""))
+    return 0
+
+
+def run_context_only(args: argparse.Namespace, train: Sequence[Rollout],
+                     test: Sequence[Rollout], source: str) -> int:
+    """``--context-only``: the recogniser on every recorded context feature, and on the 13
+    features of the earlier recognisers (same rollouts), to ``metrics.json`` under
+    ``context`` and ``context_legacy_features``; the fit is also kept as
+    ``context_params.json`` in ``--out`` (``--refit``: and replaces the shipped one)."""
+    from rarl_safe.risk.context_features import LEGACY_CONTEXT_FEATURE_NAMES
+
+    params, metrics = context_metrics(train, test, SCENARIOS, source)
+    _, legacy = context_metrics(train, test, SCENARIOS, source, LEGACY_CONTEXT_FEATURE_NAMES)
+    write_json({"context": metrics, "context_legacy_features": legacy},
+               args.out / "metrics.json")
+    params.save(args.out / CONTEXT_PARAMS_FILE)
+    if args.refit:
+        params.save(CONTEXT_SHIPPED)
+    for name, m in (("all features", metrics), ("13 older features", legacy)):
+        recall = m["recall"]["roundabout_entry"]
+        print(f"context ({name}): accuracy {m['accuracy']:.3f}, roundabout-entry recall "
+              f"{recall if recall is None else round(recall, 3)}, per family "
+              f"{json.dumps(m['accuracy_by_family'])}")
+    print(f"wrote {args.out / 'metrics.json'}")
     return 0
 
 

@@ -48,23 +48,51 @@ class KalmanRisk:
         self.risk = np.zeros(0)
         self.var = np.zeros(0)
 
+    def _state(self, ids: Sequence[str]) -> tuple[FloatArray, FloatArray]:
+        """The previous risk and variance realigned to ``ids`` (new vehicles: the prior)."""
+        if ids is self.ids or tuple(ids) == self.ids:  # same vehicles: no realignment
+            return self.risk, self.var
+        kept_new, kept_old, fresh = realign(self.ids, ids)
+        risk = np.empty(len(ids))
+        var = np.empty(len(ids))
+        risk[kept_new], var[kept_new] = self.risk[kept_old], self.var[kept_old]
+        risk[fresh], var[fresh] = self.base_rate, self.cfg.initial_var
+        return risk, var
+
     def update(self, ids: Sequence[str], standardised: FloatArray) -> ModelEstimate:
         """One step for the (N, F) standardised features of the vehicles ``ids``."""
-        if ids is self.ids or tuple(ids) == self.ids:  # same vehicles: no realignment
-            risk, var = self.risk, self.var
-        else:
-            kept_new, kept_old, fresh = realign(self.ids, ids)
-            risk = np.empty(len(ids))
-            var = np.empty(len(ids))
-            risk[kept_new], var[kept_new] = self.risk[kept_old], self.var[kept_old]
-            risk[fresh], var[fresh] = self.base_rate, self.cfg.initial_var
+        risk, var = self._state(ids)
         prior = risk + self.cfg.mean_reversion * (self.base_rate - risk)
         prior_var = var + self.cfg.process_var
         post_var = 1.0 / (1.0 / prior_var + self.information)
         innovation = standardised - self.offset - prior[:, None] * self.slope
         post = prior + post_var * (innovation @ self.weighted_slope)
+        return self._finish(ids, post, post_var)
+
+    def update_projected(self, ids: Sequence[str], measurement: FloatArray) -> ModelEstimate:
+        """:meth:`update` given ``measurement = (z - c) . (alpha R^-1 H)`` (N,) per vehicle,
+        the part of the innovation term that does not depend on the prior (the estimator
+        computes it with the other members' linear terms in one product)."""
+        risk, var = self._state(ids)
+        prior = self.base_rate - risk
+        prior *= self.cfg.mean_reversion
+        prior += risk
+        prior_var = var + self.cfg.process_var
+        post_var = np.divide(1.0, prior_var)
+        post_var += self.information
+        np.divide(1.0, post_var, out=post_var)
+        post = prior * self.information
+        np.subtract(measurement, post, out=post)
+        post *= post_var
+        post += prior
+        return self._finish(ids, post, post_var)
+
+    def _finish(self, ids: Sequence[str], post: FloatArray,
+                post_var: FloatArray) -> ModelEstimate:
         np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
         self.ids, self.risk, self.var = tuple(ids), post, post_var
-        upper = post + self.z_quantile * np.sqrt(post_var)
+        upper = np.sqrt(post_var)
+        upper *= self.z_quantile
+        upper += post
         np.minimum(np.maximum(upper, 0.0, out=upper), 1.0, out=upper)
         return ModelEstimate(mean=post.copy(), variance=post_var.copy(), upper_quantile=upper)

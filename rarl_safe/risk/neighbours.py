@@ -77,13 +77,18 @@ def dense_neighbourhood(scene: CheckedScene, cfg: FeatureConfig, score: FloatArr
     # i->k and i->j is below atan(w / d_ij), i.e. their dot product exceeds
     # cos atan(w / d_ij) = d_ij / sqrt(d_ij^2 + w^2). (Both vectors are negated here: the
     # dot product is the same.)
-    unit = delta / np.maximum(dist, 1e-9)[:, :, None]
+    unit = delta
+    unit /= np.maximum(dist, 1e-9)[:, :, None]  # delta is not read again
     cosine = unit @ unit.transpose(0, 2, 1)  # [i, k, j]
-    cos_half = np.where(near, dist / np.sqrt(dist * dist + cfg.vehicle_half_width_m**2),
-                        np.inf)  # only neighbours occlude
-    hidden = ((dist[:, None, :] < dist[:, :, None]) & (cosine > cos_half[:, None, :])).any(axis=2)
-    unobserved = near & (hidden | (dist > cfg.sensor_range_m))
-    np.divide(unobserved.sum(axis=1), np.maximum(count, 1.0),
+    cos_half = np.full((n, n), np.inf)  # only neighbours occlude
+    half_width_sq = cfg.vehicle_half_width_m**2
+    np.divide(dist, np.sqrt(dist * dist + half_width_sq), out=cos_half, where=near)
+    covered = np.greater(cosine, cos_half[:, None, :])
+    covered &= dist[:, None, :] < dist[:, :, None]
+    hidden = covered.any(axis=2)
+    hidden |= dist > cfg.sensor_range_m
+    hidden &= near
+    np.divide(np.count_nonzero(hidden, axis=1), np.maximum(count, 1.0),
               out=out[:, OCCLUDED])
     np.max(near * score, axis=1, out=out[:, AGGRESSIVE])
 

@@ -6,8 +6,9 @@ State: logits ``z`` of the risk ``r = sigmoid(z)``, K particles per vehicle with
   weak pull to the prior's logit ``mu`` (theta = 0 is the pure walk), clipped to +-bound.
 * Likelihood: the features are drawn from the conflict class with probability ``r``, so
   ``P(x | r) = r p1(x) + (1 - r) p0(x)`` which, relative to ``p0(x)``, is
-  ``1 + r (lambda - 1)`` with ``lambda = p1(x) / p0(x)`` the likelihood ratio (evaluated in
-  log space, stable for any lambda).
+  ``1 + r (lambda - 1)`` with ``lambda = p1(x) / p0(x)`` the likelihood ratio, from the
+  clipped ``log lambda`` as ``1 + r expm1(log lambda)``; the weights are multiplied by it in
+  linear space (it lies in [3e-4, e^30], so a normalised row cannot underflow).
 * Systematic resampling of the vehicles whose effective sample size falls below
   ``ess_fraction * K``.
 
@@ -41,11 +42,38 @@ def sigmoid(z: FloatArray) -> FloatArray:
     return np.asarray(0.5 * (1.0 + np.tanh(0.5 * z)))
 
 
+def _sigmoid_inplace(out: FloatArray) -> FloatArray:
+    """:func:`sigmoid` of ``out``, written over it, as ``1 / (1 + exp(-z))``: ``exp`` costs a
+    fraction of ``tanh`` and is accurate in relative terms for small risks too (the ``tanh``
+    form loses them to cancellation below ~1e-16). Only for bounded ``|z|`` (the filter's
+    logits and clipped log likelihood ratios: at most 38), where ``exp`` cannot overflow."""
+    np.negative(out, out=out)
+    np.exp(out, out=out)
+    out += 1.0
+    return np.asarray(np.divide(1.0, out, out=out))
+
+
 def mixture_log_likelihood(risk: FloatArray, log_lr: FloatArray) -> FloatArray:
     """``log(1 + r (exp(log_lr) - 1))``, broadcast. As ``log1p(r expm1(log_lr))`` it is accurate
     for either sign of ``log_lr`` while ``1 + r expm1(log_lr) > 0``, i.e. for r in (0, 1)
     and the clipped ``|log_lr| <= 30``."""
     return np.asarray(np.log1p(risk * np.expm1(log_lr)))
+
+
+_ROW_OFFSETS: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
+
+
+def _row_offsets(n: int, k: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """``arange(n)`` and ``arange(n)[:, None] * k`` (flat index of each row's first slot),
+    cached per shape: they are the same every step."""
+    got = _ROW_OFFSETS.get((n, k))
+    if got is None:
+        rows = np.arange(n)
+        got = (rows, rows[:, None] * k)
+        if len(_ROW_OFFSETS) > 256:  # shapes of a long run vary: keep the cache bounded
+            _ROW_OFFSETS.clear()
+        _ROW_OFFSETS[(n, k)] = got
+    return got
 
 
 def systematic_resample(weight: FloatArray, rng: np.random.Generator) -> NDArray[np.int64]:
@@ -54,11 +82,30 @@ def systematic_resample(weight: FloatArray, rng: np.random.Generator) -> NDArray
     rows, k = weight.shape
     cumulative = np.cumsum(weight, axis=1)
     cumulative[:, -1] = 1.0  # rounding must not leave the last slot unreachable
-    offset = np.arange(rows, dtype=float).reshape(rows, 1)
-    points = (rng.random((rows, 1)) + np.arange(k)[None, :]) / k + offset
-    flat = np.searchsorted((cumulative + offset).ravel(), points.ravel(), side="right")
-    local = flat.reshape(rows, k) - np.arange(rows)[:, None] * k
-    return np.asarray(np.clip(local, 0, k - 1), dtype=np.int64)
+    row_index, row_start = _row_offsets(rows, k)
+    offset = row_index.astype(float).reshape(rows, 1)
+    points = rng.random((rows, 1))
+    points = points + _slots(k)
+    points /= k
+    points += offset
+    cumulative += offset
+    flat = np.searchsorted(cumulative.ravel(), points.ravel(), side="right")
+    local = flat.reshape(rows, k)
+    local -= row_start
+    np.maximum(local, 0, out=local)
+    return np.asarray(np.minimum(local, k - 1, out=local), dtype=np.int64)
+
+
+_SLOTS: dict[int, FloatArray] = {}
+
+
+def _slots(k: int) -> FloatArray:
+    """(1, K) ``arange(k)`` as floats (cached)."""
+    got = _SLOTS.get(k)
+    if got is None:
+        got = np.arange(k, dtype=float)[None, :]
+        _SLOTS[k] = got
+    return got
 
 
 class ParticleFilter:
@@ -88,6 +135,10 @@ class ParticleFilter:
         """(N,) effective sample size of each vehicle after the last update, before resampling."""
         self.resampled = np.zeros(0, dtype=bool)
         """(N,) which vehicles were resampled in the last update."""
+        # per-config constants of every step
+        self._keep = 1.0 - theta
+        self._pull = theta * self.prior_logit
+        self._ess_threshold = cfg.ess_fraction * k
         self._slot_uniform = self._uniform_slot(k)
         self._ess_uniform = self._uniform_ess(k)
 
@@ -114,14 +165,15 @@ class ParticleFilter:
             self._realign(ids)
         n, k = self.logit.shape
         noise = self.rng.standard_normal((n, k))
-        theta, bound = cfg.mean_reversion, cfg.logit_bound
-        z = (1.0 - theta) * self.logit
-        z += theta * self.prior_logit
+        bound = cfg.logit_bound
+        z = self._keep * self.logit
+        z += self._pull
         noise *= cfg.walk_std
         z += noise
         np.minimum(np.maximum(z, -bound, out=z), bound, out=z)
         lr_bound = cfg.log_likelihood_ratio_bound
-        lr_flat = np.minimum(np.maximum(np.asarray(log_lr, dtype=float), -lr_bound), lr_bound)
+        lr_flat = np.maximum(np.asarray(log_lr, dtype=float), -lr_bound)
+        np.minimum(lr_flat, lr_bound, out=lr_flat)
         lr = lr_flat[:, None]
         inv_k = 1.0 / k
         if (self.evidence_weight == 0.0 and math.isfinite(float(lr_flat.sum()))
@@ -134,23 +186,31 @@ class ParticleFilter:
         else:
             # Tempered weights; log-weights are renormalised by their row maximum, so the best
             # particle has weight 1 before normalisation and a row can never lose all its mass.
-            lost = ~(self.weight > 0.0).any(axis=1)
-            if np.count_nonzero(lost):  # a row whose weights were all lost restarts uniform
-                self.weight[lost] = inv_k
-            with np.errstate(divide="ignore"):  # an underflowed weight stays 0
-                log_w = np.log(self.weight) + self.evidence_weight * mixture_log_likelihood(
-                    sigmoid(z), lr)
-            log_w -= log_w.max(axis=1, keepdims=True)
-            w = np.exp(log_w)
+            weight = self.weight
+            if not float(weight.min(initial=1.0)) > 0.0:  # zero or NaN weights: the slow path
+                lost = ~(weight > 0.0).any(axis=1)
+                if np.count_nonzero(lost):  # a row whose weights were all lost restarts uniform
+                    weight[lost] = inv_k
+            # w * P(x | r)^alpha (relative to p0), in linear space: the factor
+            # 1 + r (lambda - 1) lies in [3e-4, e^30] for |z| <= 8 and |log lambda| <= 30,
+            # so a normalised row cannot underflow (its largest weight is >= 3e-4 / K) and
+            # no log / exp round trip is needed (it would only change the rounding)
+            mix = _sigmoid_inplace(z.copy())  # r of each particle
+            mix *= np.expm1(lr)
+            mix += 1.0
+            if self.evidence_weight != 1.0:  # x ** 1 == x: skipped
+                np.power(mix, self.evidence_weight, out=mix)
+            w = np.multiply(weight, mix, out=mix)
             w /= w.sum(axis=1, keepdims=True)
             estimate = weighted_summary(z + lr, w, self.quantile)
-            self.ess = 1.0 / (w * w).sum(axis=1)
+            w_sq = w * w
+            self.ess = np.divide(1.0, w_sq.sum(axis=1))
         self.logit, self.weight = z, w
-        self.resampled = self.ess < cfg.ess_fraction * k
+        self.resampled = self.ess < self._ess_threshold
         if np.count_nonzero(self.resampled):
             rows = np.flatnonzero(self.resampled)
             keep = systematic_resample(w[rows], self.rng)
-            self.logit[rows] = np.take_along_axis(z[rows], keep, axis=1)
+            self.logit[rows] = z[rows[:, None], keep]
             self.weight[rows] = inv_k
         return estimate
 
@@ -172,16 +232,21 @@ class ParticleFilter:
 
 def weighted_summary(logit: FloatArray, weight: FloatArray, quantile: float) -> ModelEstimate:
     """Mean, variance and upper quantile of ``sigmoid(logit)`` under per-row weights."""
-    risk = sigmoid(logit)
+    risk = _sigmoid_inplace(np.array(logit, dtype=float))
     weighted = weight * risk
     mean = weighted.sum(axis=1)
-    var = np.maximum((weighted * risk).sum(axis=1) - mean * mean, 0.0)
+    weighted *= risk
+    var = weighted.sum(axis=1)
+    var -= mean * mean
+    np.maximum(var, 0.0, out=var)
     n, k = logit.shape
-    order = np.argsort(logit, axis=1)  # sigmoid is monotone: sort the logits
-    rows = np.arange(n)
-    cumulative = np.cumsum(weight[rows[:, None], order], axis=1)
-    slot = np.minimum((cumulative < quantile).sum(axis=1), k - 1)
-    upper = risk[rows, order[rows, slot]]
+    rows, row_start = _row_offsets(n, k)
+    flat = np.argsort(logit, axis=1)  # sigmoid is monotone: sort the logits
+    flat += row_start  # flat index of each row's particles in increasing order
+    cumulative = np.cumsum(weight.take(flat), axis=1)
+    slot = np.count_nonzero(cumulative < quantile, axis=1)
+    np.minimum(slot, k - 1, out=slot)
+    upper = risk.take(flat[rows, slot])
     return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
 
 

@@ -120,7 +120,7 @@ def _all_finite(*arrays: NDArray[Any]) -> bool:
 
 def check_scene(scene: RiskScene) -> CheckedScene:
     """Validate a scene; ``ValueError`` names the field and the first bad index."""
-    ids = tuple(str(v) for v in scene.ids)
+    ids = tuple(map(str, scene.ids))
     n = len(ids)
     if len(set(ids)) != n:
         seen: dict[str, int] = {}
@@ -141,16 +141,17 @@ def check_scene(scene: RiskScene) -> CheckedScene:
         _finite("speed_mps", speed, ids, non_negative=True)
         _finite("accel_mps2", accel, ids)
         _finite("xy_m", xy, ids)
-    if lane.size and (not np.issubdtype(lane.dtype, np.integer) or int(lane.min()) < 0):
+    # dtype.kind "iu": signed or unsigned integers (np.issubdtype costs microseconds a call)
+    if lane.size and (lane.dtype.kind not in "iu" or int(lane.min()) < 0):
         raise ValueError("scene.lane_index must hold integers >= 0")
     pairs = np.asarray(scene.pairs)
     if pairs.size == 0:
         pairs = pairs.reshape(0, 2)
     if pairs.ndim != 2 or pairs.shape[1] != 2 or (
-            pairs.size and not np.issubdtype(pairs.dtype, np.integer)):
+            pairs.size and pairs.dtype.kind not in "iu"):
         raise ValueError(f"scene.pairs must be an integer array of shape (M, 2), "
                          f"got {pairs.dtype} {pairs.shape}")
-    pairs = pairs.astype(np.int64)
+    pairs = pairs.astype(np.int64, copy=False)
     m = pairs.shape[0]
     if m:
         low, high = pairs.min(axis=0), pairs.max(axis=0)
@@ -166,5 +167,5 @@ def check_scene(scene: RiskScene) -> CheckedScene:
     if m and not (_all_finite(gap) and float(gap.min()) >= 0.0):
         _finite("gap_m", gap, non_negative=True)
     return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel,
-                        lane_index=lane.astype(np.int64), xy_m=xy,
-                        controlled=controlled.astype(bool), pairs=pairs, gap_m=gap)
+                        lane_index=lane.astype(np.int64, copy=False), xy_m=xy,
+                        controlled=controlled.astype(bool, copy=False), pairs=pairs, gap_m=gap)

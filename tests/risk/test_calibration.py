@@ -79,3 +79,16 @@ def test_shipped_params_are_sequence_calibrated() -> None:
                      gap_m=np.array([7.0]))
     out = est.update(scene)
     assert out.mean[0] > out.mean[1] and np.isfinite(out.variance).all()
+
+
+def test_ablation_stack_prefers_the_informative_member() -> None:
+    from rarl_safe.risk.ablation import fit_stack, mix
+
+    rng = np.random.default_rng(5)
+    y = (rng.random(4000) < 0.1).astype(float)
+    good = np.clip(0.1 + 0.6 * (y - 0.1) + rng.normal(0.0, 0.05, y.size), 0.0, 1.0)
+    noise = rng.random(y.size)
+    weights, score = fit_stack([noise, good], y)
+    assert weights[1] > 0.9 and abs(sum(weights) - 1.0) < 1e-9
+    assert score == pytest.approx(float(np.mean((mix(weights, [noise, good]) - y) ** 2)))
+    assert score < float(np.mean((good - y) ** 2)) + 1e-12

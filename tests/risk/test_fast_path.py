@@ -41,20 +41,22 @@ def scene_sequence(n: int, steps: int, seed: int) -> list[ToyScene]:
         speed = np.maximum(speed + 0.1 * accel, 0.0)
         x = x + 0.1 * speed
         xy = np.stack([x, lane * 3.5 + rng.normal(0.0, 0.3, len(ids))], axis=1)
-        pairs, gaps = [], []
+        pairs: list[tuple[int, int]] = []
+        gaps: list[float] = []
         for ln in range(lanes):
             rows = np.flatnonzero(lane == ln)
             rows = rows[np.argsort(x[rows])]
             for f, lead in itertools.pairwise(rows):
-                pairs.append((f, lead))
+                pairs.append((int(f), int(lead)))
                 gaps.append(max(x[lead] - x[f] - 5.0, 0.0))
             if ln == 0 and rows.size:
-                pairs.append((rows[-1], -1))
+                pairs.append((int(rows[-1]), -1))
                 gaps.append(rng.uniform(0.0, 60.0))
         if len(gaps) > 2:
             gaps[1] = gaps[0]  # equal gaps
         controlled = (np.arange(len(ids)) + seed) % 3 != 0
-        out.append(ToyScene(ids=list(ids), speed_mps=speed.copy(), xy_m=xy, pairs=pairs,
+        out.append(ToyScene(ids=list(ids), speed_mps=speed.copy(), xy_m=xy,
+                            pairs=np.array(pairs, dtype=np.int64).reshape(-1, 2),
                             gap_m=np.array(gaps), accel_mps2=accel, lane_index=lane.copy(),
                             controlled=controlled))
         if len(ids) > 2 and rng.random() < 0.3:  # one leaves
