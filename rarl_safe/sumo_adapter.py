@@ -10,7 +10,13 @@ Everything is array work on the bridge's arrays (docs/shield_sumo.md):
 * ``LateralRelations`` from ``lat_pairs`` / ``lat_side`` / ``lat_role`` / ``lat_gap_m``, with
   ``allowed`` = the adjacent lane exists on the edge, is open to cars (not a sidewalk), and the
   vehicle is not on an internal junction lane (SUMO's non-sublane model changes lanes only on
-  normal edges);
+  normal edges); ``continues`` and ``obstacle_m`` from the bridge's ``lat_continues`` /
+  ``lat_obstacle_m`` (the target lane leads on along the route, per SUMO's ``getBestLanes``;
+  the gap to its end or to a red/yellow light's stop line on it);
+* ``comfort``: the relations ``(human follower, controlled leader)`` whose leader changed lanes
+  less than ``comfort_window_s`` ago (the bridge's ``since_lane_change_s``): its braking is
+  bounded so that the new follower never has to brake harder than comfortable
+  (docs/constraints/comfort.md);
 * ``ConflictRelations`` from the bridge's junction conflicts. The bridge gives each front's
   distance to the conflict *point* and whether the ego yields; the zone is approximated as
   ``[point - AT_POINT_M, point + AT_POINT_M]`` along each path (the bridge's "covers the point"
@@ -31,12 +37,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.shield import FIRST_COME, ConflictRelations, LateralRelations, Scene
+from rarl_safe.shield import FIRST_COME, ConflictRelations, LateralRelations, Scene, ShieldConfig
 from scenarios.sumo.junctions import AT_POINT_M
 from scenarios.sumo.lanes import scene_lanes
 from scenarios.sumo.scene import Scene as BridgeScene
 
 BoolArray = NDArray[np.bool_]
+#: Default comfort window [s]: the shield's default lane-change duration.
+DEFAULT_COMFORT_WINDOW_S = ShieldConfig().lane_change_duration_s
 
 
 @lru_cache(maxsize=8)
@@ -57,12 +65,23 @@ class SceneAdapter:
 
     ``net_file``: the network (``World.spec.net_file``), read once for lane permissions;
     without it every lane counts as open to cars. ``conflicts=False`` leaves junction
-    conflicts entirely to the bridge's yield obstacles in ``pairs``.
+    conflicts entirely to the bridge's yield obstacles in ``pairs``. ``comfort_window_s``: how
+    long after a controlled vehicle's lane change its human followers are comfort relations
+    (default: the shield's default manoeuvre duration; 0 turns them off).
     """
 
-    def __init__(self, net_file: Path | str | None = None, *, conflicts: bool = True) -> None:
+    def __init__(
+        self,
+        net_file: Path | str | None = None,
+        *,
+        conflicts: bool = True,
+        comfort_window_s: float = DEFAULT_COMFORT_WINDOW_S,
+    ) -> None:
+        if not (comfort_window_s >= 0.0):
+            raise ValueError(f"comfort_window_s must be >= 0, got {comfort_window_s!r}")
         self.closed = closed_lanes(str(net_file)) if net_file is not None else frozenset()
         self.conflicts = conflicts
+        self.comfort_window_s = float(comfort_window_s)
         self._sides: dict[str, tuple[bool, bool]] = {}  # lane id -> (right open, left open)
 
     def __call__(self, scene: BridgeScene) -> Scene:
@@ -74,7 +93,20 @@ class SceneAdapter:
             vehicle_ids=scene.ids,
             lateral=self.lateral(scene),
             conflicts=self.conflict_relations(scene) if self.conflicts else None,
+            comfort=self.comfort(scene),
         )
+
+    def comfort(self, scene: BridgeScene) -> BoolArray | None:
+        """(M,) relations (uncontrolled follower, controlled leader that changed lanes less
+        than ``comfort_window_s`` ago), or None when there are none."""
+        since = scene.since_lane_change_s
+        if since.shape[0] != scene.n or not scene.pairs.size:
+            return None
+        recent = scene.controlled & (since < self.comfort_window_s)
+        if not recent.any():
+            return None
+        f, lead = scene.pairs[:, 0], scene.pairs[:, 1]
+        return (lead >= 0) & recent[np.maximum(lead, 0)] & ~scene.controlled[f]
 
     def _lane_sides(self, lane: str, n_lanes: int) -> tuple[bool, bool]:
         got = self._sides.get(lane)
@@ -106,12 +138,16 @@ class SceneAdapter:
 
     def lateral(self, scene: BridgeScene) -> LateralRelations:
         """Target-lane leaders and followers, and the allowed lane changes."""
+        n = scene.n
+        ok = scene.lat_continues.shape == (n, 2) and scene.lat_obstacle_m.shape == (n, 2)
         return LateralRelations(
             scene.lat_pairs,
             scene.lat_side,
             scene.lat_role,
             scene.lat_gap_m,
             self.allowed(scene),
+            obstacle_m=scene.lat_obstacle_m if ok else None,
+            continues=scene.lat_continues if ok else None,
         )
 
     @staticmethod
@@ -142,7 +178,11 @@ class SceneAdapter:
 
 
 def to_shield_scene(
-    scene: BridgeScene, net_file: Path | str | None = None, *, conflicts: bool = True
+    scene: BridgeScene,
+    net_file: Path | str | None = None,
+    *,
+    conflicts: bool = True,
+    comfort_window_s: float = DEFAULT_COMFORT_WINDOW_S,
 ) -> Scene:
     """One-off conversion (a loop should keep one :class:`SceneAdapter`, which caches)."""
-    return SceneAdapter(net_file, conflicts=conflicts)(scene)
+    return SceneAdapter(net_file, conflicts=conflicts, comfort_window_s=comfort_window_s)(scene)

@@ -9,8 +9,10 @@ Every controlled vehicle of a relation gets a stationary obstacle at its entry (
 ``(vehicle, -1)`` with the entry distance as gap, kept by the same braking-aware barrier
 as every other relation) unless it may go:
 
-- it is *committed*: it can no longer stop before the entry (``entry < v²/(2 B_F)``),
-  or is already inside;
+- it is *committed*: it can no longer stop before the entry under the shield's
+  discrete-time maximum braking (``entry < v²/(2 B_F) + B_F dt²/8``: the continuous braking
+  distance plus the largest excess of the step-wise one, reached by a last partial step at
+  speed ``B_F dt / 2``), or is already inside;
 - or it has priority and the other vehicle is not committed inside the zone;
 - or it can clear the zone (at its current speed) before the other can reach the entry
   (accelerating at ``other_accel_mps2`` from its current speed), with the risk-scheduled
@@ -103,7 +105,9 @@ def yield_obstacles(
         return np.zeros((0, 2), bool), np.zeros((0, 2), np.int64), np.zeros(0)
     v = speed_mps[conflicts.pairs]  # (C, 2)
     entry, exit_ = conflicts.entry_m, conflicts.exit_m
-    committed = (entry <= 0.0) | (entry < v * v / (2.0 * cfg.brake_mps2))
+    # discrete braking travels up to B dt^2/8 further than v^2/(2B) (found by rarl-safe verify)
+    stop_m = v * v / (2.0 * cfg.brake_mps2) + cfg.brake_mps2 * cfg.dt_s**2 / 8.0
+    committed = (entry <= 0.0) | (entry < stop_m)
     reach = _time_to_cover(entry, v, cfg.conflict_other_accel_mps2)  # earliest arrival
     clear = _time_to_cover(exit_, v, 0.0)  # at the current speed
     margin = cfg.risk.conflict_margin(risk[conflicts.pairs])

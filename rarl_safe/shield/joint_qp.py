@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from rarl_safe.shield._qp_rows import tightest_rows
 from solvers import QPProblem, QPSolver, Solution, make_solver
 
 FloatArray = NDArray[np.float64]
@@ -50,6 +51,7 @@ class JointQP:
     """How many times the workspace was (re)built: once per new sparsity pattern."""
     _solver: QPSolver | None = None
     _pattern: _Pattern | None = None
+    _row_vars: tuple[IntArray, IntArray, bool] | None = None  # (columns, leaders, duplicates)
 
     def __post_init__(self) -> None:
         # Build the solver now so a missing or broken backend fails at Shield construction.
@@ -60,6 +62,31 @@ class JointQP:
         """The backend's persistent solver."""
         assert self._solver is not None
         return self._solver
+
+    def parallel_free(
+        self, follower_col: IntArray, leader_col: IntArray, kappa: FloatArray, bound: FloatArray
+    ) -> NDArray[np.bool_] | None:
+        """Which rows to send (see ``_qp_rows.tightest_rows``), or None for all of them.
+
+        Rows can be parallel only where more rows share their variables than one relation
+        gives (one row without a leader variable, two with one: its A and B rows, whose
+        coefficients differ); that is structural, so it is checked once per pattern and the
+        sort is paid only where it can matter."""
+        got = self._row_vars
+        if got is None or not (
+            np.array_equal(follower_col, got[0]) and np.array_equal(leader_col, got[1])
+        ):
+            order = np.lexsort((leader_col, follower_col))
+            f, ld = follower_col[order], leader_col[order]
+            start = np.ones(f.size, dtype=bool)
+            start[1:] = (f[1:] != f[:-1]) | (ld[1:] != ld[:-1])
+            first = np.flatnonzero(start)
+            size = np.diff(np.append(first, f.size))
+            dup = bool(np.count_nonzero(size > np.where(ld[first] < 0, 1, 2)))
+            got = self._row_vars = (follower_col.copy(), leader_col.copy(), dup)
+        if not got[2]:
+            return None
+        return tightest_rows(follower_col, leader_col, kappa, bound)
 
     def solve(
         self,

@@ -11,7 +11,10 @@ controlled follower must in addition start inside its own safe set behind the eg
 Changes are decided one by one in order of vehicle index; an admitted change claims its
 target gap and becomes part of the scene (ego follows the new leader, the new follower
 follows the ego) before the next check, so two vehicles are never admitted into the
-same gap. Keeping the lane is always
+same gap. A change is also refused onto a lane that does not lead on along the vehicle's
+route (``lateral.continues``) or whose stationary obstacle (``lateral.obstacle_m``: its end,
+a red light on it) the barrier could not keep over the manoeuvre; an admitted change adds
+that obstacle as a relation. Keeping the lane is always
 admissible. The same barrier (:func:`barrier.required_gap_m`) serves every check.
 """
 
@@ -49,6 +52,11 @@ class LaneChangeReason(enum.IntEnum):
     CONFLICT = 5
     """The target gap was claimed by an earlier admitted change, or a neighbour involved is
     changing lanes itself."""
+    ROUTE = 6
+    """The target lane does not lead on along the vehicle's route (``lateral.continues``)."""
+    OBSTACLE = 7
+    """The barrier against the target lane's stationary obstacle (its end, a red light on it)
+    would go negative during the manoeuvre."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +75,13 @@ class LaneChangeDecision:
     """(E, 2) follower/leader relations the admitted changes add to the scene."""
     extra_gaps_m: FloatArray
     """(E,) their gaps [m]."""
+
+    @property
+    def extra_comfort(self) -> NDArray[np.bool_]:
+        """(E,) which added relations have the ego as leader: with an uncontrolled follower
+        they are comfort relations (the ego's braking is bounded, docs/constraints/comfort.md)."""
+        egos = np.flatnonzero(self.admitted != 0)
+        return np.isin(self.extra_pairs[:, 1], egos) & (self.extra_pairs[:, 1] >= 0)
 
 
 def _ego_profile(
@@ -108,8 +123,12 @@ def admit_lane_changes(
         def refuse(code: LaneChangeReason, value: float, who: int, i: int = i) -> None:
             reason[i], margin[i], blocker[i] = code, value, who
 
-        if not lat.allowed[i, 1 if side > 0 else 0]:
+        col = 1 if side > 0 else 0
+        if not lat.allowed[i, col]:
             refuse(LaneChangeReason.ROAD, np.nan, -1)
+            continue
+        if not lat.continues[i, col]:
+            refuse(LaneChangeReason.ROUTE, np.nan, -1)
             continue
         involved = [x for x in (lead, foll) if x >= 0 and x in changing]
         # A gap between the same two neighbours (or an empty stretch) is one gap, whichever
@@ -124,6 +143,12 @@ def admit_lane_changes(
             h = barrier.barrier_m(lead_gap + u * t - x_ego, v_ego, u, r, cfg)
             if h.min() < 0.0:
                 refuse(LaneChangeReason.LEADER, float(h.min()), lead)
+                continue
+        obstacle_gap = float(lat.obstacle_m[i, col])
+        if np.isfinite(obstacle_gap):  # a stationary obstacle: the leader check with u = 0
+            h = barrier.barrier_m(obstacle_gap - x_ego, v_ego, 0.0, r, cfg)
+            if h.min() < 0.0:
+                refuse(LaneChangeReason.OBSTACLE, float(h.min()), -1)
                 continue
         if foll >= 0:
             v_f = float(speed[foll])
@@ -147,6 +172,9 @@ def admit_lane_changes(
         if foll >= 0:
             pairs.append((foll, i))
             gaps.append(foll_gap)
+        if np.isfinite(obstacle_gap):
+            pairs.append((i, -1))
+            gaps.append(obstacle_gap)
     return LaneChangeDecision(
         admitted=admitted,
         reason=reason,

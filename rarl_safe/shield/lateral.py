@@ -21,6 +21,11 @@ class LateralRelations:
     behind it (``role[k] = -1``, the target-lane follower), ``gap_m[k]`` metres apart
     bumper to bumper along the road. ``allowed[i]`` = (right, left): which changes the road
     allows vehicle ``i`` (a lane exists, no solid line, not in a junction).
+
+    Optional, per vehicle and side (right, left) like ``allowed``: ``obstacle_m``, the gap from
+    the vehicle's front to the first stationary obstacle of the target lane (its end, the stop
+    line of a red or yellow light on it; inf: none), and ``continues``, whether the target lane
+    leads on along the vehicle's route (default: every lane does).
     """
 
     pairs: NDArray[np.int64]
@@ -33,6 +38,10 @@ class LateralRelations:
     """(K,) bumper-to-bumper longitudinal gap [m], >= 0."""
     allowed: NDArray[np.bool_]
     """(N, 2) lane change allowed to the right (column 0) and to the left (column 1)."""
+    obstacle_m: NDArray[np.float64]
+    """(N, 2) gap to the target lane's first stationary obstacle [m] (right, left); inf: none."""
+    continues: NDArray[np.bool_]
+    """(N, 2) the target lane (right, left) leads on along the vehicle's route."""
 
     def __init__(
         self,
@@ -41,6 +50,8 @@ class LateralRelations:
         role: ArrayLike,
         gap_m: ArrayLike,
         allowed: ArrayLike,
+        obstacle_m: ArrayLike | None = None,
+        continues: ArrayLike | None = None,
     ) -> None:
         allowed_arr = np.asarray(allowed, dtype=bool)
         if allowed_arr.ndim != 2 or allowed_arr.shape[1] != 2:
@@ -86,6 +97,31 @@ class LateralRelations:
         object.__setattr__(self, "role", arrays["role"])
         object.__setattr__(self, "gap_m", gap)
         object.__setattr__(self, "allowed", allowed_arr)
+        if obstacle_m is None:
+            obstacle = np.full((n, 2), np.inf)
+        else:
+            obstacle = np.asarray(obstacle_m, dtype=float)
+            if obstacle.shape != (n, 2):
+                raise ValueError(
+                    f"LateralRelations.obstacle_m must have shape ({n}, 2), got {obstacle.shape}"
+                )
+            bad = np.isnan(obstacle) | (obstacle < 0.0)
+            if bad.any():
+                i, col = (int(x) for x in np.argwhere(bad)[0])
+                raise ValueError(
+                    f"LateralRelations.obstacle_m[{i}, {col}] = {float(obstacle[i, col])} "
+                    "must be >= 0 (inf: no obstacle)"
+                )
+        if continues is None:
+            cont = np.ones((n, 2), dtype=bool)
+        else:
+            cont = np.asarray(continues, dtype=bool)
+            if cont.shape != (n, 2):
+                raise ValueError(
+                    f"LateralRelations.continues must have shape ({n}, 2), got {cont.shape}"
+                )
+        object.__setattr__(self, "obstacle_m", obstacle)
+        object.__setattr__(self, "continues", cont)
 
     @classmethod
     def none(cls, n_vehicles: int) -> LateralRelations:

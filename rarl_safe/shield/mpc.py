@@ -258,6 +258,13 @@ class PredictiveShield:
                 accel, status, fallback = proj.accel_mps2, "mpc", proj.fallback
             else:
                 self.row_rejections += 1
+        if status == "mpc" and base.comfort is not None:
+            # The NLP knows no comfort bounds (docs/constraints/comfort.md): a first action
+            # below one, where the one-step answer kept it, gives way to the one-step answer.
+            with np.errstate(invalid="ignore"):
+                floor = np.fmin(base.comfort_bound_mps2, base.accel_mps2)
+                if np.any(full.controlled & (accel < floor - 1e-9)):
+                    accel, status, fallback = base.accel_mps2, "mpc_fallback", base.fallback
         return dataclasses.replace(
             base,
             accel_mps2=accel,

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rarl_safe.shield.barrier import Rows, RowSet
+from rarl_safe.shield.comfort import ComfortBounds
 from rarl_safe.shield.lane_change import LaneChangeDecision, LaneChangeReason
 from rarl_safe.shield.scene import Scene
 from solvers import Solution
@@ -32,6 +33,12 @@ class Reason(enum.IntEnum):
     """A relation started outside the safe set; the barrier is driven back up."""
     FALLBACK = 5
     """The QP was infeasible, failed or gave an answer that broke a row: maximum braking."""
+    COMFORT = 6
+    """Raised above its proposal so that a human follower (a comfort relation) never has to
+    brake harder than comfortable (``comfort_bound_mps2``)."""
+    COMFORT_OVERRIDDEN = 7
+    """Brakes harder than its comfort bound because its own barrier rows need it: the ego's
+    own safety wins over the follower's comfort."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,23 @@ class ShieldResult:
     """The lane-change decision, when lane changes were proposed."""
     conflict_stop: NDArray[np.bool_] | None = field(default=None, repr=False)
     """(C, 2) which vehicle of each conflict relation got a stop obstacle at its entry."""
+    comfort: ComfortBounds | None = field(default=None, repr=False)
+    """The lower bounds of the scene's comfort relations, when it has any."""
+
+    @cached_property
+    def comfort_bound_mps2(self) -> NDArray[np.float64]:
+        """(N,) smallest command a comfort relation allows the vehicle [m/s^2], nan if none."""
+        n = self.scene.n_vehicles
+        if self.comfort is None:
+            return np.full(n, np.nan)
+        out = self.comfort.per_vehicle(n)
+        return np.where(np.isfinite(out), out, np.nan)
+
+    @cached_property
+    def comfort_overridden(self) -> NDArray[np.bool_]:
+        """(N,) the vehicle brakes harder than its comfort bound (its own rows need it)."""
+        with np.errstate(invalid="ignore"):
+            return self.scene.controlled & (self.accel_mps2 < self.comfort_bound_mps2 - _TOL)
 
     @property
     def lane_change(self) -> NDArray[np.int64]:
@@ -119,6 +143,14 @@ class ShieldResult:
         reason[lowered] = Reason.BARRIER
         reason[ctrl & (self.accel_mps2 > self.clipped_mps2 + _TOL)] = Reason.SPEEDUP
         reason[lowered & self.recovering] = Reason.RECOVERING
+        if self.comfort is not None:
+            bound = self.comfort_bound_mps2
+            with np.errstate(invalid="ignore"):
+                raised = ctrl & (self.accel_mps2 > self.clipped_mps2 + _TOL) & (
+                    self.accel_mps2 <= bound + _TOL
+                )
+            reason[raised] = Reason.COMFORT
+            reason[self.comfort_overridden] = Reason.COMFORT_OVERRIDDEN
         reason[self.fallback] = Reason.FALLBACK
         return reason
 
@@ -128,8 +160,16 @@ class ShieldResult:
         n = self.scene.n_vehicles
         out = np.full(n, -1, dtype=np.int64)
         rows = self.rows
-        if rows is None or rows.size == 0:
-            return out
+        if rows is not None and rows.size:
+            self._binding_rows(rows, out)
+        if self.comfort is not None:  # raised for a human follower: that comfort relation
+            cb = self.comfort
+            order = np.argsort(cb.bound_mps2, kind="stable")  # the tightest bound written last
+            raised = self.reason[cb.vehicle[order]] == Reason.COMFORT
+            out[cb.vehicle[order][raised]] = cb.pair[order][raised]
+        return out
+
+    def _binding_rows(self, rows: Rows, out: NDArray[np.int64]) -> None:
         slack = -rows.violation(self.accel_mps2)
         # A vehicle sped up for its follower is limited by the row in which it leads.
         who = np.where(self.reason[rows.follower] >= Reason.BARRIER, rows.follower, -1)
@@ -143,7 +183,6 @@ class ShieldResult:
         first = np.ones(order.size, dtype=bool)
         first[1:] = owner[1:] != owner[:-1]
         out[owner[first]] = rows.pair[keep][order][first]
-        return out
 
     def explain(self, *, only_changed: bool = True) -> list[str]:
         """One line per controlled vehicle (by default: per changed one) saying what and why."""
@@ -158,7 +197,9 @@ class ShieldResult:
                 f"{self.accel_mps2[i]:+.2f} m/s^2 [{code.name.lower()}, risk {self.risk[i]:.2f}]"
             )
             k = int(self.binding_pair[i])
-            if k >= 0:
+            if code in (Reason.COMFORT, Reason.COMFORT_OVERRIDDEN):
+                line += self._explain_comfort(int(i))
+            elif k >= 0:
                 follower, leader = (int(x) for x in scene.pairs[k])
                 other = (
                     f"follower {scene.name(follower)}"
@@ -175,6 +216,26 @@ class ShieldResult:
         if self.lanes is not None:
             lines.extend(self._explain_lanes())
         return lines
+
+    def _explain_comfort(self, i: int) -> str:
+        assert self.comfort is not None
+        cb = self.comfort
+        mine = np.flatnonzero(cb.vehicle == i)
+        j = int(mine[np.argmax(cb.bound_mps2[mine])])
+        follower = int(self.scene.pairs[cb.pair[j], 0])
+        line = (
+            f" for follower {self.scene.name(follower)}: comfort bound "
+            f"{cb.bound_mps2[j]:+.2f} m/s^2, comfort barrier {cb.barrier_m[j]:+.2f} m"
+        )
+        if self.comfort_overridden[i]:
+            k = int(self.binding_pair[i])
+            if k >= 0:
+                leader = int(self.scene.pairs[k, 1])
+                other = "obstacle" if leader < 0 else f"leader {self.scene.name(leader)}"
+                line += f"; own safety wins (vs {other}, barrier {self.barrier_m[k]:+.2f} m)"
+            else:
+                line += "; own safety wins"
+        return line
 
     def _explain_lanes(self) -> list[str]:
         assert self.lanes is not None

@@ -44,6 +44,10 @@ class Scene:
     """Target-lane leaders and followers, and which lane changes the road allows."""
     conflicts: ConflictRelations
     """Pairs of vehicles whose paths cross or merge in a conflict zone."""
+    comfort: NDArray[np.bool_]
+    """(M,) relations whose uncontrolled follower the controlled leader must not force to
+    brake harder than comfortable (during and right after the leader's lane change, see
+    docs/constraints/comfort.md); default all False."""
 
     def __init__(
         self,
@@ -54,6 +58,7 @@ class Scene:
         vehicle_ids: Sequence[str] | None = None,
         lateral: LateralRelations | None = None,
         conflicts: ConflictRelations | None = None,
+        comfort: ArrayLike | None = None,
     ) -> None:
         speed = np.array(speed_mps, dtype=float)
         if speed.ndim != 1:
@@ -140,6 +145,15 @@ class Scene:
         elif conflicts.size and conflicts.pairs.max() >= n:
             raise ValueError(f"Scene.conflicts names vehicle {conflicts.pairs.max()} of {n}")
         object.__setattr__(self, "conflicts", conflicts)
+        if comfort is None:
+            comfort_arr = np.zeros(m, dtype=bool)
+        else:
+            comfort_arr = np.asarray(comfort, dtype=bool).reshape(-1)
+            if comfort_arr.shape != (m,):
+                raise ValueError(
+                    f"Scene.comfort must have shape ({m},) like pairs, got {comfort_arr.shape}"
+                )
+        object.__setattr__(self, "comfort", comfort_arr)
 
     @property
     def n_vehicles(self) -> int:
@@ -156,9 +170,17 @@ class Scene:
         leader = self.pairs[:, 1]
         return np.where(leader >= 0, self.speed_mps[np.maximum(leader, 0)], 0.0)
 
-    def with_relations(self, pairs: ArrayLike, gap_m: ArrayLike) -> Scene:
-        """This scene with more follower/leader relations appended (validated)."""
+    def with_relations(
+        self, pairs: ArrayLike, gap_m: ArrayLike, comfort: ArrayLike | None = None
+    ) -> Scene:
+        """This scene with more follower/leader relations appended (validated); ``comfort``
+        flags the new ones that are comfort relations (default: none)."""
         extra = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        extra_comfort = (
+            np.zeros(extra.shape[0], dtype=bool)
+            if comfort is None
+            else np.asarray(comfort, dtype=bool).reshape(-1)
+        )
         return Scene(
             self.speed_mps,
             self.controlled,
@@ -167,6 +189,7 @@ class Scene:
             self.vehicle_ids,
             self.lateral,
             self.conflicts,
+            np.concatenate([self.comfort, extra_comfort]),
         )
 
     def name(self, index: int) -> str:

@@ -10,6 +10,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from rarl_safe.shield import barrier
 from rarl_safe.shield._fast import any_true, clip, indices, with_zero
+from rarl_safe.shield._inputs import lane_vector as _lane_vector
+from rarl_safe.shield._inputs import vector as _vector
+from rarl_safe.shield._qp_rows import connected_to as _component
+from rarl_safe.shield.comfort import ComfortBounds, comfort_bounds
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.conflict import yield_obstacles
 from rarl_safe.shield.joint_qp import JointQP
@@ -43,12 +47,19 @@ class Shield:
         solver_settings: dict[str, Any] | None = None,
         mode: str = "one_step",
         mpc: MPCConfig | None = None,
+        *,
+        verified: bool = False,
     ) -> None:
         """``mode="mpc"`` filters through the predictive shield (casadi, docs/shield_mpc.md)
-        configured by ``mpc``; the default is the one-step CBF-QP."""
+        configured by ``mpc``; the default is the one-step CBF-QP. ``verified=True`` refuses a
+        configuration whose proof (``rarl-safe verify``, cached) does not pass."""
         if mode not in ("one_step", "mpc"):
             raise ValueError(f"Shield mode must be 'one_step' or 'mpc', got {mode!r}")
         self.config = config if config is not None else ShieldConfig()
+        if verified:
+            from rarl_safe.verify.cache import require_verified  # lazy: z3, no import cycle
+
+            require_verified(self.config)
         self.backend = backend
         self.mode = mode
         self._predictive: PredictiveShield | None = None
@@ -131,7 +142,9 @@ class Shield:
                 scene, _lane_vector(lane_change, n, ctrl, scene), clipped, risk_v, cfg
             )
             if lanes.extra_pairs.size:
-                scene = scene.with_relations(lanes.extra_pairs, lanes.extra_gaps_m)
+                scene = scene.with_relations(
+                    lanes.extra_pairs, lanes.extra_gaps_m, lanes.extra_comfort
+                )
         conflict_stop = None
         if scene.conflicts.size:
             conflict_stop, stop_rows, stop_gaps = yield_obstacles(
@@ -145,7 +158,15 @@ class Shield:
         accel, status = clipped, "unchanged"
         fallback = np.zeros(n, dtype=bool)
         solution: Solution | None = None
-        if rows.size and rows.violation(clipped).max() > cfg.check_tol_mps2:
+        comfort = (
+            comfort_bounds(scene, risk_v, a_lo, a_hi, cfg) if any_true(scene.comfort) else None
+        )
+        with_comfort = None
+        if comfort is not None:
+            with_comfort = self._filter_comfort(clipped, a_lo, a_hi, ctrl, rows, w, comfort)
+        if with_comfort is not None:
+            accel, solution, fallback, status = with_comfort
+        elif rows.size and rows.violation(clipped).max() > cfg.check_tol_mps2:
             upper = a_hi if cfg.allow_speedup else np.maximum(clipped, a_lo)
             settled = None
             if cfg.closed_form and not cfg.allow_speedup:
@@ -178,7 +199,63 @@ class Shield:
             rowset=rowset,
             lanes=lanes,
             conflict_stop=conflict_stop,
+            comfort=comfort,
         )
+
+    def _filter_comfort(
+        self,
+        clipped: FloatArray,
+        a_lo: FloatArray,
+        a_hi: FloatArray,
+        ctrl: BoolArray,
+        rows: barrier.Rows,
+        weight: FloatArray | None,
+        comfort: ComfortBounds,
+    ) -> tuple[FloatArray, Solution | None, BoolArray, str] | None:
+        """The filter with comfort lower bounds (docs/constraints/comfort.md), checked and
+        repaired like the plain path; None if the sweep does not settle (a ring of controlled
+        vehicles): then the plain path decides and the bounds are reported as overridden.
+
+        ``star``, the greatest point of the ego's own rows with the egos' upper bounds raised
+        to their comfort bounds, is exact and feasible; where it lies below a bound, own
+        safety wins and the bound is lowered to it, so the QP with the bounds is feasible
+        (``star`` is in it) and ``star`` is its answer if the solver fails. When no ego
+        raised by its bound leads a jointly decided row, ``star`` is the QP's optimum.
+        """
+        cfg = self.config
+        n = clipped.shape[0]
+        bound = comfort.per_vehicle(n)
+        has = ctrl & (bound > -np.inf)
+        upper = np.where(ctrl, a_hi, 0.0) if cfg.allow_speedup else np.maximum(clipped, bound)
+        star = (
+            _greatest_feasible(upper, a_lo, rows, cfg.sweep_limit) if rows.size else upper.copy()
+        )
+        if star is None:
+            return None
+        lower = np.where(has, np.maximum(a_lo, np.minimum(bound, star)), a_lo)
+        raised = has & (bound > clipped)
+        fallback = np.zeros(n, dtype=bool)
+        solution: Solution | None = None
+        leads = rows.leader[rows.leader >= 0]
+        if cfg.closed_form and not cfg.allow_speedup and not any_true(raised[leads]):
+            accel = star
+            status = "unchanged" if np.array_equal(star, clipped) else "closed_form"
+        else:
+            accel, solution, fallback, status = self._solve(
+                clipped, upper, lower, ctrl, rows, weight, floor=star
+            )
+            if status == "fallback":  # solver failure: the exact feasible point instead
+                accel, fallback, status = star.copy(), np.zeros(n, dtype=bool), "closed_form"
+            accel = np.where(ctrl, clip(accel, lower, upper), 0.0)
+        viol = rows.violation(accel) if rows.size else np.zeros(0)
+        if viol.size and viol.max() > cfg.check_tol_mps2:  # own safety first: lower followers
+            accel = _repair(accel, viol, rows, a_lo, cfg)
+            broken = rows.violation(accel) > cfg.check_tol_mps2
+            if any_true(broken):
+                fallback |= _component(broken, rows, n)
+                accel = np.where(fallback, a_lo, accel)
+                status = "fallback"
+        return accel, solution, fallback, status
 
     def _solve(
         self,
@@ -188,8 +265,13 @@ class Shield:
         ctrl: BoolArray,
         rows: barrier.Rows,
         weight: FloatArray | None,
+        floor: FloatArray | None = None,
     ) -> tuple[FloatArray, Solution | None, BoolArray, str]:
-        """Closed form for uncoupled vehicles, the joint QP for coupled ones."""
+        """Closed form for uncoupled vehicles, the joint QP for coupled ones.
+
+        ``a_lo`` is the lower end of each box (maximum braking, or a comfort bound);
+        ``floor`` a point known to satisfy every row inside the boxes (default ``a_lo``,
+        the fallback), past which tightening never goes."""
         n = clipped.shape[0]
         coupled = rows.leader >= 0
         if self.config.closed_form:
@@ -223,18 +305,16 @@ class Shield:
         leader = np.where(lead_fixed, -1, leader)
         kappa = np.where(lead_fixed, 0.0, kappa)
         # Tighten against solver tolerance, but never past the joint fallback.
-        at_fallback = a_lo[rows.follower[qp_rows]] - kappa * with_zero(a_lo)[leader]
+        point = a_lo if floor is None else floor
+        at_fallback = point[rows.follower[qp_rows]] - kappa * with_zero(point)[leader]
         bound_qp = np.maximum(bound - self.config.qp_margin_mps2, at_fallback)
         w = np.ones(idx.size) if weight is None else weight[idx]
+        col, lead_col = local[rows.follower[qp_rows]], local[leader]
+        keep = self._qp.parallel_free(col, lead_col, kappa, bound_qp)
+        if keep is not None:  # parallel rows: only the tightest of each goes to the solver
+            col, lead_col, kappa, bound_qp = col[keep], lead_col[keep], kappa[keep], bound_qp[keep]
         solution = self._qp.solve(
-            clipped[idx],
-            w,
-            a_lo[idx],
-            upper[idx],
-            local[rows.follower[qp_rows]],
-            local[leader],
-            kappa,
-            bound_qp,
+            clipped[idx], w, a_lo[idx], upper[idx], col, lead_col, kappa, bound_qp
         )
         if solution.x is None or not np.all(np.isfinite(solution.x)):
             fallback[idx] = True
@@ -293,44 +373,3 @@ def _repair(
         accel = np.maximum(limit, a_lo)
         viol = rows.violation(accel)
     return accel
-
-
-def _component(broken: BoolArray, rows: barrier.Rows, n: int) -> BoolArray:
-    """Vehicles connected (through jointly decided rows) to a broken row."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    coupled = rows.leader >= 0
-    graph = coo_matrix(
-        (np.ones(int(coupled.sum())), (rows.follower[coupled], rows.leader[coupled])),
-        shape=(n, n),
-    )
-    _, labels = connected_components(graph, directed=False)
-    return np.isin(labels, np.unique(labels[rows.follower[broken]]))
-
-
-def _lane_vector(values: ArrayLike, n: int, ctrl: BoolArray, scene: Scene) -> NDArray[np.int64]:
-    arr = np.asarray(values)
-    if arr.shape != (n,):
-        raise ValueError(f"lane_change must have shape ({n},) like the scene, got {arr.shape}")
-    bad = ctrl & ~np.isin(arr, (-1, 0, 1))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(
-            f"lane_change[{i}] = {arr[i]!r} (vehicle {scene.name(i)}) must be -1, 0 or +1"
-        )
-    return np.where(ctrl, arr, 0).astype(np.int64)
-
-
-def _vector(values: ArrayLike, n: int, name: str, check: BoolArray, scene: Scene) -> FloatArray:
-    arr = np.asarray(values, dtype=float)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},) like the scene, got {arr.shape}")
-    if np.count_nonzero(np.isfinite(arr)) != n:
-        bad = check & ~np.isfinite(arr)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(
-                f"{name}[{i}] = {float(arr[i])} (controlled vehicle {scene.name(i)}) must be finite"
-            )
-    return arr

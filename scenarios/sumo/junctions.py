@@ -121,6 +121,13 @@ class NextLinks:
     def new_step(self) -> None:
         self._tls.clear()
 
+    def tls_state(self, tls_id: str) -> str:
+        """The light's current state string (one letter per link), read once per step."""
+        state = self._tls.get(tls_id)
+        if state is None:
+            state = self._tls[tls_id] = self.sumo.trafficlight.getRedYellowGreenState(tls_id)
+        return state
+
     def forget(self, vid: str) -> None:
         self._cache.pop(vid, None)
         self._width.pop(vid, None)

@@ -65,6 +65,14 @@ class Scene:
     lat_overlap: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     # (N,) SUMO angle in degrees (0 = north, clockwise) for controlled vehicles, NaN otherwise
     heading_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # (N, 2) per side (right, left): the adjacent lane leads on along the route (SUMO's
+    # getBestLanes), the gap to its first stationary obstacle (inf: none) and that obstacle's
+    # ObstacleKind (-1: none); controlled vehicles on normal lanes only (others: True, inf, -1)
+    lat_continues: np.ndarray = field(default_factory=lambda: np.ones((0, 2), dtype=bool))
+    lat_obstacle_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    lat_obstacle_kind: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int8))
+    # (N,) seconds since the vehicle's last lane change (inf: none seen; controlled only)
+    since_lane_change_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n(self) -> int:

@@ -53,6 +53,7 @@ from scenarios.sumo.scene import (
     leader_rows,
     tls_rows,
 )
+from scenarios.sumo.targets import TargetLanes
 
 SPEED_MODE_ALL_CHECKS_OFF = 32
 LANE_CHANGE_MODE_NO_AUTONOMY = 0
@@ -73,7 +74,7 @@ class World:
         duration_s: float = 3600.0, step_length: float = 0.1, backend: str = "libsumo",
         gui: bool = False, collision_action: str = "warn", leader_lookahead_m: float = 150.0,
         junction_lookahead_m: float = 60.0, yield_horizon_s: float = 1.5,
-        extra_args: tuple[str, ...] = (),
+        extra_args: tuple[str, ...] = (), check_junctions: bool = True,
     ) -> None:
         if collision_action not in ("warn", "remove"):
             raise ValueError("collision_action must be 'warn' or 'remove' ('none' reports nothing)")
@@ -88,11 +89,13 @@ class World:
         self.junction_lookahead_m = junction_lookahead_m
         self.yield_horizon_s = yield_horizon_s
         self.extra_args = extra_args
+        self.check_junctions = check_junctions  # off only to measure what SUMO then misses
         self.collisions = CollisionLog()
         self.demand_sample: DemandSample | None = None
         self.net: NetInfo = load_netinfo(self.spec.net_file)
         self.lanes = LaneTable(self.net)
         self._links: NextLinks | None = None
+        self._targets: TargetLanes | None = None
         self._static: tuple[list[str], dict[str, int], np.ndarray, np.ndarray, np.ndarray] = (
             [], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
         self._sumo: Any = None
@@ -124,7 +127,8 @@ class World:
             self._binary(), "-n", str(self.spec.net_file), "-r", str(route_file),
             "-a", str(add_file),
             "--step-length", f"{self.dt}", "--step-method.ballistic", "true",
-            "--seed", str(seed), "--collision.check-junctions", "true",
+            "--seed", str(seed), "--collision.check-junctions",
+            "true" if self.check_junctions else "false",
             "--collision.action", self.collision_action, "--time-to-teleport", "-1",
             "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
             "--begin", "0", "--end", f"{self.cfg.duration_s + 600.0}", *self.extra_args,
@@ -163,6 +167,7 @@ class World:
             self._sumo = traci.getConnection(label)
         self.time_s = 0.0
         self._links = NextLinks(self._sumo, self.net)
+        self._targets = TargetLanes(self._sumo, self.net, self._links)
         self._static = ([], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
         for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
                   self._last_edge, self._entered, self._routes):
@@ -253,6 +258,8 @@ class World:
             d.pop(vid, None)
         if self._links is not None:
             self._links.forget(vid)
+        if self._targets is not None:
+            self._targets.forget(vid)
 
     @property
     def done(self) -> bool:
@@ -334,6 +341,10 @@ class World:
                              self.time_s, rows.arrays()[0])
         lat = lateral_rows(self.sumo, ctrl, ids, self._min_gap, index, lane_index,
                            tab.n_lanes[lc])
+        assert self._targets is not None
+        target = self._targets.collect(ctrl, ids, lanes, tab.road, lc, lane_index,
+                                       tab.n_lanes[lc], pos, self.leader_lookahead_m,
+                                       self.junction_lookahead_m)
         pairs, gaps, kinds = rows.arrays()
         since_lc, merge, entry = self._lane_history(ctrl, ids, lanes, lc, pos)
         scene = Scene(
@@ -344,7 +355,8 @@ class World:
             lat_pairs=lat[0], lat_side=lat[1], lat_role=lat[2], lat_gap_m=lat[3],
             conflicts=conf[0], conflict_ego_dist_m=conf[1], conflict_foe_dist_m=conf[2],
             conflict_ego_yields=conf[3], overlap=rows.overlap(), lat_overlap=lat[4],
-            heading_deg=heading,
+            heading_deg=heading, lat_continues=target[0], lat_obstacle_m=target[1],
+            lat_obstacle_kind=target[2], since_lane_change_s=since_lc,
         )
         scene.__dict__["_index"] = dict(index)
         scene.__dict__["_lane_codes"] = lc
