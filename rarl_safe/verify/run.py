@@ -1,0 +1,168 @@
+"""Run every lemma for one configuration and collect the report."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import z3
+
+from rarl_safe._config import config_to_dict
+from rarl_safe.shield.config import ShieldConfig
+from rarl_safe.verify.engine import PROVED, Lemma, LemmaResult, resolve_requirements, run_lemma
+from rarl_safe.verify.lemmas import longitudinal_lemmas
+from rarl_safe.verify.lemmas_manoeuvre import (
+    collision_lemmas,
+    comfort_lemmas,
+    conflict_lemmas,
+    lane_change_lemmas,
+)
+from rarl_safe.verify.symbolic import SymbolicShield
+
+#: Default z3 time per lemma [s]. The default configuration needs well under a second for
+#: most lemmas; the budget is what a slow or loaded machine may need.
+DEFAULT_TIMEOUT_S = 30.0
+
+_FIRST = ("rows_well_posed", "no_collision_positive_gap", "no_collision_stop", "leader_worst_case")
+
+ASSUMPTIONS = (
+    "Dynamics: each command is held for one step dt; a vehicle travels v dt + a dt^2/2 and ends "
+    "at v + a dt, stopping at zero speed inside the step if it gets there (barrier.step_exact).",
+    "Controlled follower: speed in [0, speed_max_mps]; its command is one the shield may return: "
+    "inside the actuation interval [a_lo, a_hi] and satisfying its relation's rows exactly.",
+    "Human leader: any speed >= 0 and any acceleration >= -B_L (leader_brake), held for the "
+    "step; it never reverses. A controlled leader: speed in [0, speed_max_mps], command in its "
+    "own actuation interval satisfying the joint rows.",
+    "Stationary obstacle (stop line, red light, conflict entry): speed 0, never moves.",
+    "Risk: any value in [0, 1], the same in the current and the next step (a risk increase "
+    "can leave the safe set; the shield then recovers, which these lemmas do not cover).",
+    "Numbers: every configuration float is taken at its shortest decimal value as an exact "
+    "rational; floating-point rounding of the shield's numpy code, its check tolerance "
+    "check_tol_mps2 and the solver path (qp_margin_mps2, repair) are not modelled.",
+    "Lane change, human target-lane follower: it reacts within tau(r) of the ego's risk and "
+    "then brakes at b_c(r); the ego brakes no harder than b_c(r) during the manoeuvre.",
+)
+
+
+@dataclass
+class VerifyReport:
+    """Everything ``rarl-safe verify`` writes (verify.json) for one configuration."""
+
+    complete: bool
+    """False when verification stopped at the first failing lemma."""
+    config: dict[str, Any]
+    lemmas: list[LemmaResult]
+    """The guarantee lemmas: they decide the verdict."""
+    timeout_s: float
+    seconds: float
+    box: dict[str, Any]
+    findings: list[LemmaResult] = field(default_factory=list)
+    """Advisory checks of secondary claims (outside the verdict)."""
+    assumptions: tuple[str, ...] = ASSUMPTIONS
+    z3_version: str = field(default_factory=z3.get_version_string)
+
+    @property
+    def proved(self) -> bool:
+        """True when every lemma is PROVED."""
+        return all(r.result == PROVED for r in self.lemmas)
+
+    def failing(self) -> list[LemmaResult]:
+        """Lemmas that are not PROVED."""
+        return [r for r in self.lemmas if r.result != PROVED]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for verify.json."""
+        return {
+            "proved": self.proved,
+            "complete": self.complete,
+            "config": self.config,
+            "parameter_box": self.box,
+            "assumptions": list(self.assumptions),
+            "timeout_s_per_lemma": self.timeout_s,
+            "seconds": round(self.seconds, 3),
+            "z3_version": self.z3_version,
+            "lemmas": [r.to_dict() for r in self.lemmas],
+            "findings": [r.to_dict() for r in self.findings],
+        }
+
+
+def build_lemmas(cfg: ShieldConfig) -> tuple[SymbolicShield, list[Lemma]]:
+    """Every lemma for ``cfg`` (the symbolic shield is read from the config's own code)."""
+    sym = SymbolicShield(cfg)
+    lemmas = [
+        *longitudinal_lemmas(sym),
+        *collision_lemmas(sym),
+        *lane_change_lemmas(sym),
+        *comfort_lemmas(sym),
+        *conflict_lemmas(sym),
+    ]
+    # The cheap, basic lemmas first, so that stopping at the first failure stops early.
+    lemmas.sort(key=lambda lem: lem.name not in _FIRST)
+    return sym, lemmas
+
+
+def parameter_box(cfg: ShieldConfig) -> dict[str, Any]:
+    """The state box every lemma quantifies over, in the configuration's numbers."""
+    return {
+        "follower_speed_mps": [0.0, cfg.speed_max_mps],
+        "human_leader_speed_mps": [0.0, "unbounded"],
+        "controlled_leader_speed_mps": [0.0, cfg.speed_max_mps],
+        "gap_m": [0.0, "unbounded"],
+        "risk": [0.0, 1.0],
+        "human_leader_accel_mps2": [-cfg.leader_brake, "unbounded"],
+        "follower_accel_mps2": "[a_lo, a_hi] and the relation's rows",
+        "follower_brake_mps2": cfg.brake_mps2,
+        "leader_brake_mps2": cfg.leader_brake,
+        "dt_s": cfg.dt_s,
+    }
+
+
+def verify_config(
+    cfg: ShieldConfig,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    only: tuple[str, ...] | None = None,
+    stop_at_failure: bool = False,
+) -> VerifyReport:
+    """Decide every lemma (or those named in ``only``, with what they require) for ``cfg``.
+
+    ``stop_at_failure`` stops after the first guarantee lemma that is not PROVED (enough to
+    refuse a configuration); the report then lists only the lemmas decided so far.
+    """
+    start = time.perf_counter()
+    sym, lemmas = build_lemmas(cfg)
+    if only is not None:
+        unknown = sorted(set(only) - {lem.name for lem in lemmas})
+        if unknown:
+            raise ValueError(f"unknown lemma(s) {unknown}; known: {[x.name for x in lemmas]}")
+        needed, requires = set(only), {lem.name: lem.requires for lem in lemmas}
+        while True:  # close over what the chosen lemmas rely on, transitively
+            more = {r for name in needed for r in requires[name]} - needed
+            if not more:
+                break
+            needed |= more
+        lemmas = [lem for lem in lemmas if lem.name in needed]
+    selected = len(lemmas)
+    results: list[LemmaResult] = []
+    for lemma in lemmas:
+        results.append(run_lemma(lemma, timeout_s))
+        if stop_at_failure and not lemma.advisory and results[-1].result != PROVED:
+            break
+    lemmas = lemmas[: len(results)]
+    resolve_requirements(results, lemmas)
+    for res in results:
+        cex = res.counterexample
+        for key in list(cex or ()):
+            if key.endswith("risk_weight") and cex is not None and math.isfinite(cex[key]):
+                # w = r**shape: report the risk itself too.
+                cex[key[: -len("risk_weight")] + "risk"] = max(cex[key], 0.0) ** (1.0 / sym.shape)
+    return VerifyReport(
+        complete=len(results) == selected,
+        config=config_to_dict(cfg),
+        lemmas=[r for r in results if not r.advisory],
+        findings=[r for r in results if r.advisory],
+        timeout_s=timeout_s,
+        seconds=time.perf_counter() - start,
+        box=parameter_box(cfg),
+    )
