@@ -49,10 +49,15 @@ class Shield:
         mpc: MPCConfig | None = None,
         *,
         verified: bool = False,
+        rescue_backend: str | None = "clarabel",
     ) -> None:
         """``mode="mpc"`` filters through the predictive shield (casadi, docs/shield_mpc.md)
         configured by ``mpc``; the default is the one-step CBF-QP. ``verified=True`` refuses a
-        configuration whose proof (``rarl-safe verify``, cached) does not pass."""
+        configuration whose proof (``rarl-safe verify``, cached) does not pass.
+        ``rescue_backend``: a second QP backend tried once when ``backend`` returns no
+        solution (OSQP can hit its iteration limit on ill-conditioned speed-up QPs), before
+        the fallback; built on first use, ``None`` to go straight to the fallback. Each use
+        is counted in ``qp_rescues``."""
         if mode not in ("one_step", "mpc"):
             raise ValueError(f"Shield mode must be 'one_step' or 'mpc', got {mode!r}")
         self.config = config if config is not None else ShieldConfig()
@@ -75,6 +80,10 @@ class Shield:
         # answers too far off to repair.
         settings = {"primal_tol": self.config.repair_tol_mps2, **(solver_settings or {})}
         self._qp = JointQP(backend, settings)
+        self._settings = settings
+        self.rescue_backend = rescue_backend if rescue_backend != backend else None
+        self._rescue: JointQP | None = None
+        self.qp_rescues = 0
 
     @property
     def solver(self) -> QPSolver:
@@ -313,9 +322,13 @@ class Shield:
         keep = self._qp.parallel_free(col, lead_col, kappa, bound_qp)
         if keep is not None:  # parallel rows: only the tightest of each goes to the solver
             col, lead_col, kappa, bound_qp = col[keep], lead_col[keep], kappa[keep], bound_qp[keep]
-        solution = self._qp.solve(
-            clipped[idx], w, a_lo[idx], upper[idx], col, lead_col, kappa, bound_qp
-        )
+        args = (clipped[idx], w, a_lo[idx], upper[idx], col, lead_col, kappa, bound_qp)
+        solution = self._qp.solve(*args)
+        if (solution.x is None or not np.all(np.isfinite(solution.x))) and self.rescue_backend:
+            if self._rescue is None:
+                self._rescue = JointQP(self.rescue_backend, dict(self._settings))
+            solution = self._rescue.solve(*args)
+            self.qp_rescues += 1
         if solution.x is None or not np.all(np.isfinite(solution.x)):
             fallback[idx] = True
             accel[idx] = a_lo[idx]
