@@ -1,0 +1,77 @@
+"""``rarl-safe train``: one training run (a :class:`rarl_safe.learners.run.RunSpec`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def register(subparsers: argparse._SubParsersAction[Any]) -> None:
+    p = subparsers.add_parser(
+        "train", help="train one method on one scenario (one RunSpec)",
+        description="Train, evaluate and checkpoint one run; writes OUT/<run-id>/result.json "
+                    "(docs/learners/index.md). An interrupted run resumes from its checkpoint.")
+    p.add_argument("--method", required=True,
+                   help="drarl, rarl-ac, mappo-l, macpo, biac or mappo")
+    p.add_argument("--scenario", default="highway-merge-v0",
+                   help="scenario id (or toy-constrained-v0)")
+    p.add_argument("--demand", default="medium", help="low, medium or heavy")
+    p.add_argument("--shield", choices=("on", "off"), default="on")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=20_000, help="training environment steps")
+    p.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=3)
+    p.add_argument("--episode-s", type=float, default=60.0, help="simulated seconds per episode")
+    p.add_argument("--av-share", type=float, default=0.3)
+    p.add_argument("--workers", type=int, default=1, help="parallel SUMO processes")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="method config override (VALUE parsed as JSON, else a string); "
+                        "nested keys with dots, e.g. lagrange.mode=pid")
+    p.add_argument("--out", default="runs", help="directory of the run directories")
+    p.add_argument("--no-resume", action="store_true", help="start over even if a checkpoint "
+                                                             "or result exists")
+    p.set_defaults(handler=_train)
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            value: Any = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        node = out
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
+
+
+def _train(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from rarl_safe.learners.run import RunSpec, train_run
+
+    spec = RunSpec(method=args.method, scenario=args.scenario, demand=args.demand,
+                   shield=args.shield == "on", seed=args.seed, total_env_steps=args.steps,
+                   eval_every_steps=args.eval_every, eval_episodes=args.eval_episodes,
+                   episode_s=args.episode_s, av_share=args.av_share, n_workers=args.workers,
+                   config_overrides=parse_overrides(args.set))
+    run_dir = Path(args.out) / spec.run_id()
+    print(f"run {spec.run_id()} -> {run_dir}")
+
+    def progress(p: dict[str, Any]) -> None:
+        print(f"  {p['env_steps']}/{p['total_env_steps']} env steps", flush=True)
+
+    result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
+    last = result["evaluations"][-1]
+    print(f"done in {result['wall_s']:.0f} s: return {last['return_mean']:.2f}, cost "
+          f"{last['cost_mean']:.2f}, collisions {last['collisions_total']} "
+          f"(at fault {last['collisions_at_fault']}), context accuracy "
+          f"{last['context_accuracy']}")
+    return 0

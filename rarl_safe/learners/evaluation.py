@@ -1,0 +1,120 @@
+"""Periodic evaluation (contract C2): deterministic policy, shield on/off as in the run,
+episode ``k`` seeded ``eval_seed_base + k`` (fixed, apart from the training seeds).
+
+Metrics (one dict per evaluation; docs/learners/index.md):
+
+* ``return_mean`` / ``return_std`` / ``returns``: per episode, the mean over its agents of
+  the agent's summed reward;
+* ``cost_mean``: mean over episodes of the mean per-agent episode cost;
+  ``constraint_violation_rate``: share of agent-episodes whose cost exceeds ``cost_limit``;
+* ``collisions_total``: every collision SUMO reported (background contacts included),
+  ``collisions_controlled``: those involving a controlled vehicle, ``collisions_at_fault``:
+  a controlled vehicle at fault by :class:`rarl_safe.sumo_closed_loop.FaultJudge`'s rules;
+* ``vehicle_km``: distance driven by all vehicles of the scene (for collisions per vehicle-km),
+  summed over the environment's steps (the few SUMO steps the environment advances on its
+  own while no controlled vehicle is present are not seen);
+* ``throughput_veh_per_h``: mean over episodes of the vehicles per hour past the scenario's
+  measurement edges (summed over edges); ``mean_speed_mps``: mean over controlled
+  vehicle-steps; ``travel_time_s``: mean time an agent spent in the episode;
+* ``context_accuracy``: the context head's accuracy on the labelled agent-steps;
+* ``intervention_rate``: share of agent-steps the shield changed; ``fallback_steps``:
+  agent-steps on the shield's fallback.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from rarl_safe.learners.base import Algorithm
+from rarl_safe.learners.rollout import Collector, scenario_env
+
+
+def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
+             cost_limit: float, learn_from: str) -> dict[str, Any]:
+    """Run ``episodes`` evaluation episodes of ``algo`` on ``env`` (closed afterwards)."""
+    from rarl_safe.sumo_closed_loop import FaultJudge
+    from scenarios.drivers import is_av_type
+
+    returns: list[float] = []
+    costs: list[float] = []
+    agent_costs: list[float] = []
+    tot = {"collisions_total": 0, "collisions_controlled": 0, "collisions_at_fault": 0,
+           "fallback_steps": 0}
+    vkm = speed_sum = 0.0
+    speed_n = agent_steps = intervened = ctx_ok = ctx_n = 0
+    throughput: list[float] = []
+    alive_s: list[float] = []
+    inner = scenario_env(env)
+    try:
+        for k in range(episodes):
+            col = Collector(env, np.random.default_rng(0), learn_from=learn_from,
+                            cost_limit=cost_limit)
+            col.obs, col.infos = env.reset(seed=seed_base + k)
+            col.running = bool(env.agents)
+            judge = FaultJudge()
+            seen = 0
+            steps_alive: dict[str, int] = {}
+
+            def act(batch: Any) -> Any:
+                return algo.act(batch, deterministic=True)
+
+            while col.running:
+                agents, batch = col.batch()
+                if inner is not None and inner.world.scene is not None:
+                    sc = inner.world.scene
+                    judge.observe(sc)
+                    vkm += float(sc.speed_mps.sum()) * inner.world.dt / 1000.0
+                    speed_sum += float(sc.speed_mps[sc.controlled].sum())
+                    speed_n += int(sc.controlled.sum())
+                labels = np.array([int(col.infos.get(a, {}).get("context", -1))
+                                   for a in agents], dtype=np.int64)
+                if len(agents):
+                    pred = algo.predict_context(batch)
+                    keep = labels >= 0
+                    ctx_ok += int((pred[keep] == labels[keep]).sum())
+                    ctx_n += int(keep.sum())
+                tr, end = col.step(act, 0)
+                for a in agents:
+                    steps_alive[a] = steps_alive.get(a, 0) + 1
+                if tr is not None:
+                    agent_steps += len(tr)
+                    intervened += int(tr.intervened.sum())
+                    tot["fallback_steps"] += sum(
+                        bool(col.infos.get(a, {}).get("shield_fallback", False))
+                        for a in agents)
+                if inner is not None:
+                    events = inner.world.collisions.events
+                    for ev in events[seen:]:
+                        ctrl = {v for v, t in ((ev.collider, ev.collider_type),
+                                               (ev.victim, ev.victim_type)) if is_av_type(t)}
+                        verdict = judge.judge(ev, ctrl)
+                        tot["collisions_total"] += 1
+                        tot["collisions_controlled"] += int(ev.controlled_involved)
+                        tot["collisions_at_fault"] += int(verdict["at_fault"] is not None)
+                    seen = len(events)
+                if end is not None:
+                    s = end["summary"]
+                    returns.append(s["return_mean"])
+                    costs.append(s["cost_mean"])
+                    agent_costs += list(col.log.costs.values())
+                    thr = end["env_stats"].get("throughput_vph", {})
+                    throughput.append(float(sum(thr.values())) if thr else 0.0)
+            dt = col.spec.dt_s
+            alive_s += [n * dt for n in steps_alive.values()]
+    finally:
+        env.close()
+    r = np.array(returns or [0.0])
+    return {
+        "episodes": len(returns), "return_mean": float(r.mean()), "return_std": float(r.std()),
+        "returns": [float(x) for x in returns], "cost_mean": float(np.mean(costs or [0.0])),
+        "constraint_violation_rate": float(np.mean(np.array(agent_costs) > cost_limit))
+        if agent_costs else 0.0,
+        **tot, "vehicle_km": vkm,
+        "throughput_veh_per_h": float(np.mean(throughput or [0.0])),
+        "mean_speed_mps": speed_sum / speed_n if speed_n else 0.0,
+        "travel_time_s": float(np.mean(alive_s)) if alive_s else 0.0,
+        "context_accuracy": ctx_ok / ctx_n if ctx_n else float("nan"),
+        "intervention_rate": intervened / agent_steps if agent_steps else 0.0,
+    }

@@ -1,0 +1,42 @@
+"""A smoke run of every method on every scenario family (SUMO, tiny budgets): trains at
+least one update, evaluates, writes a result with finite metrics. Shield on and off
+alternate over the grid so both paths run for every method and family.
+
+The default suite runs the "diagonal" (each method once, the families in turn, so every
+family runs twice, with the shield on and off); the full grid is marked slow."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("libsumo")
+
+from rarl_safe.learners import METHODS
+from rarl_safe.learners.registry import method_module
+from rarl_safe.learners.run import RunSpec, train_run
+
+FAMILIES = ("highway-merge-v0", "intersection-v0", "roundabout-v0")
+GRID = [pytest.param(m, s, (i + j) % 2 == 0,
+                     marks=() if j == i % len(FAMILIES) else (pytest.mark.slow,))
+        for i, m in enumerate(METHODS) for j, s in enumerate(FAMILIES)]
+
+
+@pytest.mark.parametrize(("method", "scenario", "shield"), GRID)
+def test_smoke(method: str, scenario: str, shield: bool, tmp_path: Path) -> None:
+    over = dict(getattr(method_module(method), "TOY_OVERRIDES", {}))
+    spec = RunSpec(method=method, scenario=scenario, demand="low", shield=shield, seed=1,
+                   total_env_steps=70, eval_every_steps=70, eval_episodes=1, episode_s=8.0,
+                   config_overrides=over)
+    r = train_run(spec, tmp_path)
+    ev = r["evaluations"][-1]
+    assert ev["env_steps"] == 70 and ev["episodes"] == 1
+    for k in ("return_mean", "cost_mean", "vehicle_km", "mean_speed_mps", "travel_time_s",
+              "context_accuracy", "intervention_rate"):
+        assert ev[k] is not None and math.isfinite(ev[k]), (k, ev[k])
+    assert ev["vehicle_km"] > 0
+    if not shield:
+        assert ev["intervention_rate"] == 0.0
+    assert r["train_log"], "no training episode finished"
