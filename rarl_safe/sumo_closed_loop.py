@@ -144,16 +144,23 @@ class FaultJudge:
         return verdict
 
 
-def shield_config_for(world: World, standstill_gap_m: float = MAX_MIN_GAP_M) -> ShieldConfig:
-    """The shield for a world: -6..3 m/s², the network's top speed limit, humans braking down
-    to SUMO's emergency deceleration of 9 m/s², and a standstill gap of at least every vType's
-    minGap (SUMO registers a collision when a gap falls below the follower's minGap)."""
+def shield_config_for(
+    world: World,
+    standstill_gap_m: float = MAX_MIN_GAP_M,
+    *,
+    accel_min_mps2: float = -6.0,
+    accel_max_mps2: float = 3.0,
+) -> ShieldConfig:
+    """The shield for a world: the actuation interval (default -6..3 m/s², the env's), the
+    network's top speed limit, humans braking down to SUMO's emergency deceleration of
+    9 m/s², and a standstill gap of at least every vType's minGap (SUMO registers a collision
+    when a gap falls below the follower's minGap)."""
     top = max(world.net.lane_speed_mps.values())
     risk = RiskSchedule(standstill_gap_m=(standstill_gap_m, max(standstill_gap_m, 5.0)))
     return ShieldConfig(
         dt_s=world.dt,
-        accel_min_mps2=-6.0,
-        accel_max_mps2=3.0,
+        accel_min_mps2=accel_min_mps2,
+        accel_max_mps2=accel_max_mps2,
         speed_max_mps=top,
         leader_brake_mps2=9.0,
         risk=risk,
@@ -200,7 +207,7 @@ def run_closed_loop(
         while world.time_s < duration_s - 1e-9:
             accel, lc = aggressive_proposal(rng, sc, cfg, lane_change_rate=lane_change_rate)
             scene = adapter(sc)
-            lc = np.where(_road_allows(scene.lateral.allowed, lc), lc, 0)
+            lc = np.where(road_allows(scene.lateral.allowed, lc), lc, 0)
             lc_proposed += int(np.count_nonzero(lc))
             if shield is not None:
                 r = proxy_risk(scene) if risk is None else np.full(sc.n, risk)
@@ -216,7 +223,7 @@ def run_closed_loop(
             sc = world.step(accel, lc)
             events = world.collisions.events
             for ev in events[seen:]:
-                judge.judge(ev, _controlled_ids(ev))
+                judge.judge(ev, controlled_ids(ev))
             seen = len(events)
         counts = world.collisions.counts()
         throughput = float(sum(world.throughput_vph().values()))
@@ -240,12 +247,12 @@ def run_closed_loop(
     }
 
 
-def _road_allows(allowed: NDArray[np.bool_], lc: NDArray[np.int64]) -> NDArray[np.bool_]:
+def road_allows(allowed: NDArray[np.bool_], lc: NDArray[np.int64]) -> NDArray[np.bool_]:
     """Proposals towards a lane that exists (as the env ignores the others)."""
     return np.where(lc > 0, allowed[:, 1], np.where(lc < 0, allowed[:, 0], True))
 
 
-def _controlled_ids(ev: CollisionEvent) -> set[str]:
+def controlled_ids(ev: CollisionEvent) -> set[str]:
     """Ids of the event's vehicles whose vType is the controlled one."""
     return {
         v

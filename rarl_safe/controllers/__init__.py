@@ -1,0 +1,50 @@
+"""Controllers that ``rarl-safe shield`` drives the controlled vehicles with (docs/wrappers.md).
+
+Built-in names: ``sumo`` (SUMO's Krauss + LC2013 with aggressive parameters), ``idm`` (IDM +
+MOBIL in Python), ``random`` (uniform accelerations, random lane changes), ``careless`` (mostly
+full throttle); any other value is a user callable ``module:function``
+(:data:`rarl_safe.controllers.base.UserController`).
+"""
+
+from __future__ import annotations
+
+from rarl_safe.controllers.base import (
+    CallableController,
+    Controller,
+    ControllerError,
+    UserController,
+    check_proposal,
+    load_callable,
+)
+from rarl_safe.shield import ShieldConfig
+
+BUILTIN: tuple[str, ...] = ("sumo", "idm", "random", "careless")
+
+
+def make_controller(name: str, config: ShieldConfig) -> Controller:
+    """The controller called ``name`` (built-in or ``module:function``); ``config`` gives the
+    actuation interval the random ones draw from."""
+    from rarl_safe.controllers.python_models import (
+        CarelessController,
+        IdmMobilController,
+        RandomController,
+    )
+    from rarl_safe.controllers.sumo_model import SumoModelController
+
+    if name == "sumo":
+        return SumoModelController()
+    if name == "idm":
+        return IdmMobilController()
+    if name == "random":
+        return RandomController(config)
+    if name == "careless":
+        return CarelessController(config)
+    if ":" not in name:
+        raise ControllerError(f"unknown controller {name!r}: choose one of "
+                              f"{', '.join(BUILTIN)}, or give a Python callable as "
+                              "module:function")
+    return CallableController(name, load_callable(name))
+
+
+__all__ = ["BUILTIN", "CallableController", "Controller", "ControllerError", "UserController",
+           "check_proposal", "load_callable", "make_controller"]

@@ -1,0 +1,95 @@
+"""Built-in controllers written in Python: IDM + MOBIL, random, careless.
+
+* ``idm``: :func:`scenarios.sumo.reference.idm_accel` against every relation of the scene
+  (vehicle leaders and the bridge's virtual obstacles: red lights, crossings, yield points,
+  lane ends) with the lane's speed limit as desired speed, and
+  :func:`scenarios.sumo.reference.mobil_lane_change` (MOBIL, seeded spread of the changes).
+  A sensible driver: the shield should rarely need to act.
+* ``random``: a uniform acceleration over the actuation interval every step and, with
+  probability ``lane_change_rate``, a lane change to a random side.
+* ``careless``: the closed loop's proposal (:func:`rarl_safe.sumo_closed_loop.aggressive_proposal`):
+  full throttle with probability 0.7, else uniform; random lane changes. Ignores everything.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rarl_safe.controllers.base import Proposal
+from rarl_safe.shield import ShieldConfig
+from rarl_safe.sumo_closed_loop import aggressive_proposal
+from scenarios.sumo.lanes import DEFAULT_SPEED_MPS, scene_lanes
+from scenarios.sumo.reference import idm_accel, mobil_lane_change
+from scenarios.sumo.scene import Scene as BridgeScene
+from scenarios.sumo.world import World
+
+FloatArray = np.ndarray
+
+
+def lane_speed_limits(scene: BridgeScene, world: World | None) -> FloatArray:
+    """(N,) speed limit of each vehicle's lane [m/s]."""
+    got = scene_lanes(scene)
+    if got is not None:
+        return np.asarray(got[0].speed[got[1]], dtype=float)
+    table = world.net.lane_speed_mps if world is not None else {}
+    return np.array([table.get(ln, DEFAULT_SPEED_MPS) for ln in scene.lane_ids], dtype=float)
+
+
+class IdmMobilController:
+    """IDM car following and MOBIL lane changes (scenarios.sumo.reference)."""
+
+    name = "idm"
+
+    def __init__(self, speed_factor: float = 1.0) -> None:
+        self.speed_factor = speed_factor
+        self._world: World | None = None
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        self._world, self._rng = world, rng
+
+    def __call__(self, scene: BridgeScene) -> Proposal:
+        v0 = self.speed_factor * lane_speed_limits(scene, self._world)
+        accel = np.where(scene.controlled, idm_accel(scene, v0), 0.0)
+        lc = mobil_lane_change(scene, v0, self._rng)
+        return accel, lc.astype(np.int64)
+
+
+class RandomController:
+    """Uniform accelerations, occasional random lane changes."""
+
+    name = "random"
+
+    def __init__(self, config: ShieldConfig, lane_change_rate: float = 0.02) -> None:
+        self.low, self.high = config.accel_min_mps2, config.accel_max_mps2
+        self.lane_change_rate = lane_change_rate
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        self._rng = rng
+
+    def __call__(self, scene: BridgeScene) -> Proposal:
+        n, rng = scene.n, self._rng
+        accel = rng.uniform(self.low, self.high, n)
+        side = rng.choice(np.array([-1, 1]), n)
+        lc = np.where(rng.random(n) < self.lane_change_rate, side, 0)
+        ctrl = scene.controlled
+        return np.where(ctrl, accel, 0.0), np.where(ctrl, lc, 0).astype(np.int64)
+
+
+class CarelessController:
+    """Mostly full throttle and random lane changes: the closed loop's stress proposal."""
+
+    name = "careless"
+
+    def __init__(self, config: ShieldConfig, lane_change_rate: float = 0.05) -> None:
+        self.config = config
+        self.lane_change_rate = lane_change_rate
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        self._rng = rng
+
+    def __call__(self, scene: BridgeScene) -> Proposal:
+        return aggressive_proposal(self._rng, scene, self.config,
+                                   lane_change_rate=self.lane_change_rate)
