@@ -18,8 +18,10 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $@
 
+# The main job: every method x shield on/off x 3 scenario families, 2 seeds (about 15-20
+# minutes on 2 idle cores); tables and plots under results/quick (docs/results/ holds a run).
 demo: setup
-	$(BIN)/rarl-safe shield-demo
+	$(BIN)/rarl-safe compare --profile quick --out results/quick
 
 lint: setup
 	$(BIN)/ruff check rarl_safe solvers scenarios tests benchmarks
@@ -36,6 +38,12 @@ bench: setup
 	$(BIN)/python benchmarks/shield_latency.py
 	$(BIN)/python benchmarks/risk_update.py
 	$(BIN)/python benchmarks/env_step.py
+	$(BIN)/python benchmarks/shield_mpc.py
+	$(BIN)/python benchmarks/shield_sumo_closed_loop.py
+	$(BIN)/python benchmarks/shield_controllers.py
+	$(BIN)/python benchmarks/shield_highway_env.py
+	$(BIN)/python benchmarks/junction_collisions.py
+	$(BIN)/python benchmarks/train_throughput.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache .pytest_cache

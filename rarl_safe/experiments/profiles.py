@@ -183,7 +183,8 @@ PROFILES: dict[str, Profile] = {
         "on 2 cores (budgets far too small for conclusions about the methods)",
         budget=Budget(total_env_steps=2000, eval_every_steps=1000, eval_episodes=1, episode_s=60.0),
         demands=("medium",),
-        seeds=1,
+        # two seeds: the smallest number that gives a (wide) bootstrap interval
+        seeds=2,
         # Exploration and replay warm-up scaled to the budget (the defaults assume 10^5+ steps).
         config_overrides={"drarl": {"learning_starts": 250, "eps_decay_steps": 1000}},
     ),
