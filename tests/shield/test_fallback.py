@@ -39,7 +39,8 @@ def test_solver_failure_means_max_braking_for_the_qp_vehicles(
     status: SolveStatus, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     scene, proposal, risk = _platoon()
-    shield = Shield(ShieldConfig(allow_speedup=True))
+    # no rescue backend: this is the path where no solver gives an answer
+    shield = Shield(ShieldConfig(allow_speedup=True), rescue_backend=None)
     monkeypatch.setattr(shield._qp, "solve", _failing(status))
     out = shield.filter(scene, accel_mps2=proposal, risk=risk)
     a_lo, _ = actuation_interval(scene.speed_mps, shield.config)
@@ -63,10 +64,20 @@ def test_an_answer_that_breaks_a_row_is_not_used(monkeypatch: pytest.MonkeyPatch
 
 def test_nan_answer_is_never_returned(monkeypatch: pytest.MonkeyPatch) -> None:
     scene, proposal, risk = _platoon()
-    shield = Shield(QP_ONLY)
+    shield = Shield(QP_ONLY, rescue_backend=None)
     monkeypatch.setattr(shield._qp, "solve", _failing(SolveStatus.SOLVED, np.full(3, np.nan)))
     out = shield.filter(scene, accel_mps2=proposal, risk=risk)
     assert np.all(np.isfinite(out.accel_mps2)) and out.fallback[1:].all()
+
+
+def test_failed_primary_solver_is_rescued_before_the_fallback(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    scene, proposal, risk = _platoon()
+    shield = Shield(ShieldConfig(allow_speedup=True))
+    monkeypatch.setattr(shield._qp, "solve", _failing(SolveStatus.MAX_ITER))
+    out = shield.filter(scene, accel_mps2=proposal, risk=risk)
+    assert out.status == "qp" and not out.fallback.any() and shield.qp_rescues == 1
 
 
 def test_fallback_satisfies_every_row_on_random_safe_scenes() -> None:
