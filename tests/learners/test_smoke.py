@@ -27,6 +27,12 @@ GRID = [pytest.param(m, s, (i + j) % 2 == 0,
 @pytest.mark.parametrize(("method", "scenario", "shield"), GRID)
 def test_smoke(method: str, scenario: str, shield: bool, tmp_path: Path) -> None:
     over = dict(getattr(method_module(method), "TOY_OVERRIDES", {}))
+    # schedules shrunk so that every method updates within these 70 env steps (agents enter
+    # late in an 8-s episode at low demand)
+    if method == "drarl":
+        over.update(learning_starts=20, batch_size=32)
+    else:
+        over.update(rollout_steps=16)
     spec = RunSpec(method=method, scenario=scenario, demand="low", shield=shield, seed=1,
                    total_env_steps=70, eval_every_steps=70, eval_episodes=1, episode_s=8.0,
                    config_overrides=over)
@@ -40,3 +46,4 @@ def test_smoke(method: str, scenario: str, shield: bool, tmp_path: Path) -> None
     if not shield:
         assert ev["intervention_rate"] == 0.0
     assert r["train_log"], "no training episode finished"
+    assert r["train_log"][-1]["updates"] >= 1, "no update within the smoke budget"
