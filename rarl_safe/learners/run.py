@@ -149,12 +149,18 @@ def versions() -> dict[str, str]:
 
 
 def git_revision() -> str | None:
+    """HEAD's commit, with ``-dirty`` appended when tracked files differ from it (then the
+    commit alone does not identify the code that ran); None outside a git checkout."""
+    here = Path(__file__).parent
     try:
-        got = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent,
+        got = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here,
                              capture_output=True, text=True, timeout=10, check=True)
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--"], cwd=here,
+                               capture_output=True, timeout=10).returncode == 1
     except (OSError, subprocess.SubprocessError):
         return None
-    return got.stdout.strip() or None
+    rev = got.stdout.strip()
+    return (rev + "-dirty" if dirty else rev) or None
 
 
 def _finite(x: Any) -> Any:
