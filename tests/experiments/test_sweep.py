@@ -131,7 +131,8 @@ def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path: Path, sig:
     unfinished = {p.parent.name for p in runs.glob("*/calls.log")} - finished_before
     assert finished_before and unfinished
     # The workers of the killed sweep die with it (no orphan keeps training).
-    pids = [int(x) for d in runs.iterdir() for x in (d / "calls.log").read_text().split()]
+    # (a run directory made just before the kill may have no calls.log yet: no worker ran)
+    pids = [int(x) for log in runs.glob("*/calls.log") for x in log.read_text().split()]
     deadline = time.monotonic() + 10
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.1)
