@@ -28,32 +28,23 @@ import statistics
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from rarl_safe.risk import FEATURE_NAMES, FeatureExtractor, RiskEstimator, load_default_params
+from rarl_safe.risk import (
+    FEATURE_NAMES,
+    ArrayScene,
+    FeatureExtractor,
+    RiskEstimator,
+    load_default_params,
+)
 from rarl_safe.risk.config import EnsembleConfig, ParticleFilterConfig, RiskConfig
 from rarl_safe.risk.particle import ParticleFilter
 
 
-@dataclass
-class TrafficScene:
-    """Satisfies rarl_safe.risk.RiskScene."""
-
-    ids: list[str]
-    speed_mps: np.ndarray
-    accel_mps2: np.ndarray
-    lane_index: np.ndarray
-    xy_m: np.ndarray
-    controlled: np.ndarray
-    pairs: np.ndarray
-    gap_m: np.ndarray
-
-
-def traffic_scene(n: int, rng: np.random.Generator, lanes: int = 3) -> TrafficScene:
+def traffic_scene(n: int, rng: np.random.Generator, lanes: int = 3) -> ArrayScene:
     """A three-lane road, vehicles about 25 m apart in each lane, each following the one ahead
     in its lane; a human every fifth vehicle."""
     idx = np.arange(n)
@@ -63,7 +54,7 @@ def traffic_scene(n: int, rng: np.random.Generator, lanes: int = 3) -> TrafficSc
     follower = idx[idx >= lanes]
     pairs = np.stack([follower, follower - lanes], axis=1)
     gap = x[follower - lanes] - x[follower] - 5.0
-    return TrafficScene(ids=[f"veh{i}" for i in idx], speed_mps=rng.uniform(15.0, 30.0, n),
+    return ArrayScene(ids=[f"veh{i}" for i in idx], speed_mps=rng.uniform(15.0, 30.0, n),
                         accel_mps2=rng.normal(0.0, 0.5, n), lane_index=lane, xy_m=xy,
                         controlled=idx % 5 != 0, pairs=pairs, gap_m=np.maximum(gap, 0.5))
 

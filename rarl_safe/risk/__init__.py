@@ -14,12 +14,13 @@ from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
 from rarl_safe.risk.estimator import RiskEstimator
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
 from rarl_safe.risk.params import RiskParams, load_default_params
-from rarl_safe.risk.scene import RiskScene
+from rarl_safe.risk.scene import ArrayScene, RiskScene
 
 __all__ = [
     "FEATURE_NAMES",
     "MODEL_NAMES",
     "AggressivenessConfig",
+    "ArrayScene",
     "EnsembleConfig",
     "FeatureConfig",
     "FeatureExtractor",

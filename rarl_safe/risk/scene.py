@@ -67,6 +67,21 @@ class RiskScene(Protocol):
 
 
 @dataclass(frozen=True)
+class ArrayScene:
+    """A plain :class:`RiskScene`: the arrays themselves (for simulators without a scene
+    object of their own; fields as documented on :class:`RiskScene`)."""
+
+    ids: Sequence[str]
+    speed_mps: NDArray[Any]
+    accel_mps2: NDArray[Any]
+    lane_index: NDArray[Any]
+    xy_m: NDArray[Any]
+    controlled: NDArray[Any]
+    pairs: NDArray[Any]
+    gap_m: NDArray[Any]
+
+
+@dataclass(frozen=True)
 class CheckedScene:
     """The arrays of a :class:`RiskScene` after validation, with fixed dtypes."""
 

@@ -187,22 +187,9 @@ def single_relation(
         x.w,
     )
     if goal == "invariance":
-        plan += [
-            Obligation(
-                f"{name}: fallback satisfies the row",
-                [*box, premise],
-                fallback,
-                names,
-                risk_weight=x.w,
-            ),
-            Obligation(
-                f"{name}: (1 - gamma) h >= 0 on the safe set",
-                [*box, premise],
-                t["target"] >= 0,
-                names,
-                risk_weight=x.w,
-            ),
-        ]
+        plan += _invariance_obligations(
+            name, [*box, premise], fallback, t["target"], names, x.w, "the row"
+        )
     return direct, plan
 
 
@@ -262,20 +249,20 @@ def joint_relation(
         x.w,
     )
     if goal == "invariance":
-        plan += [
-            Obligation(
-                f"{name}: fallback satisfies both rows",
-                [*box, premise],
-                fallback,
-                names,
-                risk_weight=x.w,
-            ),
-            Obligation(
-                f"{name}: (1 - gamma) h >= 0 on the safe set",
-                [*box, premise],
-                t["target"] >= 0,
-                names,
-                risk_weight=x.w,
-            ),
-        ]
+        plan += _invariance_obligations(
+            name, [*box, premise], fallback, t["target"], names, x.w, "both rows"
+        )
     return direct, plan
+
+
+def _invariance_obligations(
+    name: str, hyps: list[Any], fallback: Any, target: Any, names: dict[str, Any], w: Any,
+    rows: str,
+) -> list[Obligation]:
+    """The two obligations an invariance plan adds to its decay plan: the fallback satisfies
+    ``rows``, and the decay target ``(1 - gamma) h`` is non-negative on the safe set."""
+    return [
+        Obligation(f"{name}: fallback satisfies {rows}", hyps, fallback, names, risk_weight=w),
+        Obligation(f"{name}: (1 - gamma) h >= 0 on the safe set", hyps, target >= 0, names,
+                   risk_weight=w),
+    ]

@@ -26,13 +26,12 @@ from __future__ import annotations
 
 import types
 import weakref
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from rarl_safe.risk import RiskEstimator
+from rarl_safe.risk import ArrayScene, RiskEstimator
 from rarl_safe.shield import Shield, ShieldConfig
 from rarl_safe.wrappers.highway_scene import LocalScene, SceneBuilder
 from rarl_safe.wrappers.sumo_filter import default_risk_params
@@ -68,20 +67,6 @@ def _shielded_step(vehicle: Any, dt: float) -> None:
     if hook is not None:
         hook.before_step(vehicle)
     type(vehicle).step(vehicle, dt)
-
-
-@dataclass
-class _RiskView:
-    """The arrays of a local scene as a :class:`rarl_safe.risk.RiskScene`."""
-
-    ids: tuple[str, ...]
-    speed_mps: np.ndarray
-    accel_mps2: np.ndarray
-    lane_index: np.ndarray
-    xy_m: np.ndarray
-    controlled: np.ndarray
-    pairs: np.ndarray
-    gap_m: np.ndarray
 
 
 class _VehicleHook:
@@ -134,7 +119,7 @@ class _VehicleHook:
 
     def _risk(self, local: LocalScene) -> np.ndarray:
         sc = local.scene
-        view = _RiskView(ids=tuple(sc.vehicle_ids or ()), speed_mps=sc.speed_mps,
+        view = ArrayScene(ids=tuple(sc.vehicle_ids or ()), speed_mps=sc.speed_mps,
                          accel_mps2=local.accel_mps2, lane_index=local.lane_index,
                          xy_m=local.xy_m, controlled=sc.controlled, pairs=sc.pairs,
                          gap_m=sc.gap_m)

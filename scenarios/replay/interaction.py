@@ -30,6 +30,7 @@ from scenarios.replay.table import (
     Trajectories,
     check_speed_units,
     check_time_order,
+    csv_records,
     sorted_table,
     vehicle_order,
 )
@@ -155,13 +156,7 @@ def load_interaction_csv(path: Path | str, lane_map: LaneMap | None = None,
             "length_m", "width_m", "lane", "source_row")}
         dropped: dict[str, int] = {}
         by_track: dict[str, tuple[list[int], list[float]]] = {}
-        for line, record in enumerate(reader, start=2):
-            if not record or not any(cell.strip() for cell in record):
-                dropped["blank line"] = dropped.get("blank line", 0) + 1
-                continue
-            if len(record) != len(header):
-                raise ReplayFormatError(f"{path}: row {line}: {len(record)} columns, header "
-                                        f"has {len(header)}")
+        for line, record in csv_records(path, reader, len(header), dropped):
             agent = record[col["agent_type"]].strip()
             if agent not in VEHICLE_TYPES:
                 reason = f"agent_type {agent!r} (not a vehicle)"

@@ -29,6 +29,7 @@ from scenarios.replay.table import (
     ReplayFormatError,
     Trajectories,
     check_speed_units,
+    csv_records,
     sorted_table,
     vehicle_order,
 )
@@ -86,13 +87,7 @@ def load_ngsim_csv(path: Path | str, scenario_type: str = "") -> Trajectories:
         locations: set[str] = set()
         offsets: list[int] = []
         dropped: dict[str, int] = {}
-        for line, record in enumerate(reader, start=2):
-            if not record or not any(cell.strip() for cell in record):
-                dropped["blank line"] = dropped.get("blank line", 0) + 1
-                continue
-            if len(record) != len(header):
-                raise ReplayFormatError(f"{path}: row {line}: {len(record)} columns, header "
-                                        f"has {len(header)}")
+        for line, record in csv_records(path, reader, len(header), dropped):
             v = {c: _number(path, line, c, record[where[c]]) for c in _NEEDED}
             frame = _integer(path, line, "Frame_ID", v["Frame_ID"])
             vid = _integer(path, line, "Vehicle_ID", v["Vehicle_ID"])

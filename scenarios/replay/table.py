@@ -3,7 +3,7 @@ every loader shares (duplicates, time order, units)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
 
@@ -23,6 +23,21 @@ _MOVING_M = 0.2
 class ReplayFormatError(ValueError):
     """A malformed recording; the message names the file, the row (or element) and the
     column (or field)."""
+
+
+def csv_records(path: object, reader: Iterable[list[str]], n_columns: int,
+                dropped: dict[str, int]) -> Iterator[tuple[int, list[str]]]:
+    """``(row number, record)`` of a CSV body after its header (row 1): blank lines are
+    counted in ``dropped["blank line"]``, a record whose column count differs from the
+    header's is an error naming the row."""
+    for line, record in enumerate(reader, start=2):
+        if not record or not any(cell.strip() for cell in record):
+            dropped["blank line"] = dropped.get("blank line", 0) + 1
+            continue
+        if len(record) != n_columns:
+            raise ReplayFormatError(f"{path}: row {line}: {len(record)} columns, header "
+                                    f"has {n_columns}")
+        yield line, record
 
 
 @dataclass(frozen=True)
