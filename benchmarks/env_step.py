@@ -12,17 +12,26 @@ For every scenario and demand level, in one run:
 3. *bare*: the same SUMO run (same demand files and seed) stepped with plain libsumo: speed
    and lane-change modes set on departure, the recorded ``setSpeed`` / ``changeLaneRelative``
    calls replayed, ``simulationStep``; nothing read back. The replay reproduces the env's
-   trajectory (checked by the vehicle count at the end).
+   trajectory (checked by the vehicle count at the end);
+4. *floors*: the same replay three more times, adding what an env on libsumo cannot avoid:
+   ``read`` (subscribe every vehicle to the env's variables and SUMO's leader, fetch the
+   results each step), ``api`` (read, plus PettingZoo's five per-agent return dicts with
+   trivial contents) and ``min`` (``api`` reading only speed, lane and lane position: no
+   leader, position or acceleration). ``bare / floor`` bounds the ratio any implementation
+   of the env's API could reach: where it is below the target, the target cannot be met.
 
 The ratio env / bare steps per second is printed and written (atomically) to
 ``benchmarks/results/env_step.json``; the target is at least 0.5.
 
-Usage: python benchmarks/env_step.py [--steps 600] [--warmup-s 100] [--out FILE]
+Every measurement is made ``--repeats`` times (interleaved) and the fastest run counts.
+
+Usage: python benchmarks/env_step.py [--steps 600] [--warmup-s 100] [--repeats 3] [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import platform
@@ -36,11 +45,20 @@ import numpy as np
 from scenarios import DEMAND_LEVELS, list_scenarios, make
 from scenarios.drivers import is_av_type
 from scenarios.env import ScenarioEnv
+from scenarios.observe import obs_size
 from scenarios.sumo import World
 from scenarios.sumo.reference import idm_accel
-from scenarios.sumo.world import LANE_CHANGE_MODE_NO_AUTONOMY, SPEED_MODE_ALL_CHECKS_OFF
+from scenarios.sumo.world import (
+    LANE_CHANGE_MODE_NO_AUTONOMY,
+    SPEED_MODE_ALL_CHECKS_OFF,
+    SUB_VARS,
+    SUB_VARS_CONTROLLED,
+)
 
 TARGET_CONTROLLED = 20
+LEADER_LOOKAHEAD_M = float(inspect.signature(World).parameters["leader_lookahead_m"].default)
+# the least a scene needs per vehicle: speed, lane id, lane position (no leader, no xy)
+MIN_VARS = (SUB_VARS[0], SUB_VARS[1], SUB_VARS[2])
 SEED = 0
 Commands = dict[int, list[tuple[str, float, int]]]  # step -> [(vehicle, speed, lane change)]
 
@@ -118,26 +136,51 @@ def run_env(sid: str, demand: str, share: float, warmup_s: float, steps: int,
 
 
 def run_bare(sid: str, demand: str, share: float, warmup_s: float, steps: int,
-             cmds: Commands) -> tuple[float, int]:
-    """(bare step time [s] over the same window, vehicles at the end)."""
+             cmds: Commands, floor: str = "") -> tuple[float, int]:
+    """(step time [s] over the same window, vehicles at the end) of the replayed run.
+
+    ``floor`` adds the least any env on libsumo must do on top of bare stepping:
+    ``"read"`` subscribes every vehicle to the env's variables and SUMO's leader and fetches
+    them each step (``getAllSubscriptionResults``: the only way to learn where the vehicles
+    are); ``"api"`` also builds PettingZoo's five per-agent return dictionaries for the
+    controlled vehicles present (observation rows of a preallocated matrix, zero rewards,
+    ``False`` flags, empty infos), nothing else; ``"min"`` is ``"api"`` reading only
+    speed, lane id and lane position and no leader (``MIN_VARS``)."""
     with _world(sid, demand, share, warmup_s + steps * 0.1 + 60.0) as w:
         w.start()
         sumo, dt = w.sumo, w.dt
         veh, sim = sumo.vehicle, sumo.simulation
         last = max(cmds) if cmds else 0
         elapsed, timed = 0.0, 0
+        obs = np.zeros((256, obs_size(6)), dtype=np.float32)
+        avs: set[str] = set()
         for k in range(last + 1):
             t0 = time.perf_counter()
             for vid in sim.getDepartedIDList():
-                if is_av_type(veh.getTypeID(vid)):
+                av = is_av_type(veh.getTypeID(vid))
+                if av:
                     veh.setSpeedMode(vid, SPEED_MODE_ALL_CHECKS_OFF)
                     veh.setLaneChangeMode(vid, LANE_CHANGE_MODE_NO_AUTONOMY)
+                if floor == "min":
+                    veh.subscribe(vid, MIN_VARS)
+                elif floor:
+                    veh.subscribe(vid, SUB_VARS_CONTROLLED if av else SUB_VARS)
+                    veh.subscribeLeader(vid, LEADER_LOOKAHEAD_M)
+                if floor and av:
+                    avs.add(vid)
             for vid, v, lc in cmds.get(k, ()):
                 if v >= 0.0:
                     veh.setSpeed(vid, v)
                 if lc:
                     veh.changeLaneRelative(vid, lc, dt)
             sumo.simulationStep()
+            if floor:
+                subs = veh.getAllSubscriptionResults()
+                if floor in ("api", "min"):
+                    agents = [v for v in subs if v in avs]
+                    _ = ({a: obs[r] for r, a in enumerate(agents)}, dict.fromkeys(agents, 0.0),
+                         dict.fromkeys(agents, False), dict.fromkeys(agents, False),
+                         {a: {} for a in agents})
             t1 = time.perf_counter()
             if (k + 1) * dt > warmup_s + 1e-9:
                 elapsed += t1 - t0
@@ -152,33 +195,62 @@ def main() -> None:
     parser.add_argument("--warmup-s", type=float, default=100.0)
     parser.add_argument("--scenarios", nargs="+", default=list_scenarios())
     parser.add_argument("--demands", nargs="+", default=list(DEMAND_LEVELS))
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs of each measurement; the fastest counts")
     parser.add_argument("--out", type=Path,
                         default=Path(__file__).parent / "results" / "env_step.json")
     args = parser.parse_args()
     rows: list[dict[str, Any]] = []
     print(f"{'scenario':<18}{'demand':<8}{'ctrl':>6}{'env st/s':>10}{'bare st/s':>11}"
-          f"{'ratio':>7}  same run")
+          f"{'ratio':>7}{'floor':>7}  same run")
     for sid in args.scenarios:
         for demand in args.demands:
             share = calibrate_share(sid, demand, args.warmup_s + args.steps * 0.1)
             t_env, ctrl, cmds, n_env = run_env(sid, demand, share, args.warmup_s, args.steps)
-            t_bare, n_bare = run_bare(sid, demand, share, args.warmup_s, args.steps, cmds)
+            # the replays are cheap: repeat them, interleaved, and keep each one's fastest
+            # run (the least disturbed by other load); the env run is repeated as often
+            best: dict[str, float] = {}
+            n_bare = -1
+            for rep in range(args.repeats):
+                if rep:
+                    t_env = min(t_env, run_env(sid, demand, share, args.warmup_s,
+                                               args.steps)[0])
+                for mode in ("", "read", "api", "min"):
+                    t, n_end = run_bare(sid, demand, share, args.warmup_s, args.steps, cmds,
+                                        mode)
+                    best[mode] = min(best.get(mode, np.inf), t)
+                    n_bare = n_end if not mode else n_bare
+            t_bare, t_read, t_api, t_min = best[""], best["read"], best["api"], best["min"]
             row = {"scenario": sid, "demand": demand, "av_share": share,
                    "controlled_mean": ctrl, "env_steps_per_s": 1.0 / t_env,
                    "bare_steps_per_s": 1.0 / t_bare, "ratio": t_bare / t_env,
                    "env_step_us": t_env * 1e6, "bare_step_us": t_bare * 1e6,
+                   "floor_read_step_us": t_read * 1e6, "floor_api_step_us": t_api * 1e6,
+                   "floor_min_step_us": t_min * 1e6,
+                   "floor_read_ratio": t_bare / t_read, "floor_api_ratio": t_bare / t_api,
+                   "floor_min_ratio": t_bare / t_min,
                    "same_trajectory": n_env == n_bare}
             rows.append(row)
             print(f"{sid:<18}{demand:<8}{ctrl:>6.1f}{row['env_steps_per_s']:>10.0f}"
-                  f"{row['bare_steps_per_s']:>11.0f}{row['ratio']:>7.2f}  "
+                  f"{row['bare_steps_per_s']:>11.0f}{row['ratio']:>7.2f}"
+                  f"{row['floor_api_ratio']:>7.2f}  "
                   f"{row['same_trajectory']}")
     ratios = [r["ratio"] for r in rows]
+    floors = [r["floor_api_ratio"] for r in rows]
     result = {"target_ratio": 0.5, "min_ratio": min(ratios), "median_ratio":
-              float(np.median(ratios)), "steps": args.steps, "warmup_s": args.warmup_s,
+              float(np.median(ratios)), "median_floor_read_ratio":
+              float(np.median([r["floor_read_ratio"] for r in rows])),
+              "median_floor_api_ratio": float(np.median(floors)),
+              "median_floor_min_ratio": float(np.median([r["floor_min_ratio"] for r in rows])),
+              "rows_floor_below_target": sum(f < 0.5 for f in floors),
+              "load_average": list(os.getloadavg()),
+              "steps": args.steps, "warmup_s": args.warmup_s, "repeats": args.repeats,
               "machine": platform.platform(), "python": platform.python_version(),
               "rows": rows}
     print(f"ratio env/bare: min {result['min_ratio']:.2f}, median {result['median_ratio']:.2f}"
-          " (target >= 0.5)")
+          " (target >= 0.5); floor (read + PettingZoo dicts) / bare: median "
+          f"{result['median_floor_api_ratio']:.2f}, below 0.5 in "
+          f"{result['rows_floor_below_target']} of {len(rows)} rows")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=args.out.parent, prefix=".env_step.", suffix=".json")
     with os.fdopen(fd, "w") as f:
