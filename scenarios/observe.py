@@ -151,8 +151,10 @@ class Observer:
         k, n, a = self.k, sc.n, len(ego)
         if k == 0 or n < 2:
             return
-        d = sc.xy_m[None, :, :] - sc.xy_m[ego][:, None, :]  # (A, N, 2)
-        dist2 = np.einsum("anc,anc->an", d, d)
+        x, y = sc.xy_m[:, 0], sc.xy_m[:, 1]
+        dx = x[None, :] - x[ego][:, None]  # (A, N) offsets to every vehicle
+        dy = y[None, :] - y[ego][:, None]
+        dist2 = dx * dx + dy * dy
         dist2[np.arange(a), ego] = np.inf
         kk = min(k, n - 1)
         rows = np.arange(a)[:, None]
@@ -161,15 +163,16 @@ class Observer:
         dsel = dist2[rows, near]
         order = np.argsort(dsel, axis=1)
         near, dsel = near[rows, order], dsel[rows, order]
-        dn = d[rows, near]  # (A, kk, 2)
+        dxn, dyn = dx[rows, near], dy[rows, near]  # (A, kk)
         h = sc.heading_deg[ego]
         theta = np.deg2rad(np.where(np.isnan(h), 90.0, h))
         fx, fy = np.sin(theta)[:, None], np.cos(theta)[:, None]  # SUMO: 0 = north, clockwise
-        fwd = dn[..., 0] * fx + dn[..., 1] * fy
-        left = -dn[..., 0] * fy + dn[..., 1] * fx
-        present = dsel <= self.range_m ** 2
-        block = np.stack([np.ones_like(fwd), fwd, left,
-                          sc.speed_mps[near] - sc.speed_mps[ego][:, None], sc.length_m[near],
-                          sc.controlled[near].astype(float)], axis=2)
-        block *= present[:, :, None]
+        block = np.empty((a, kk, len(NEIGHBOUR_NAMES)))
+        block[:, :, 0] = 1.0
+        block[:, :, 1] = dxn * fx + dyn * fy  # forward
+        block[:, :, 2] = -dxn * fy + dyn * fx  # left
+        block[:, :, 3] = sc.speed_mps[near] - sc.speed_mps[ego][:, None]
+        block[:, :, 4] = sc.length_m[near]
+        block[:, :, 5] = sc.controlled[near]
+        block *= (dsel <= self.range_m ** 2)[:, :, None]  # absent beyond range: zeros
         out[:, _FIXED:_FIXED + kk * len(NEIGHBOUR_NAMES)] = block.reshape(a, -1)
