@@ -13,7 +13,8 @@ Measured in one run:
 - the same default 20-vehicle risk step timed *interleaved* with the libsumo steps (one risk
   step after each SUMO step, ``*_interleaved_*`` keys): on a shared machine whose load
   changes from second to second this ratio is the robust one, since both medians come from
-  the same seconds.
+  the same seconds;
+- the 1-minute load average at the start and at the end of the run.
 
 Prints a table and writes JSON atomically. Usage:
 python benchmarks/risk_update.py [--repeats 50] [--out FILE]
@@ -102,6 +103,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--out", type=Path,
                         default=Path(__file__).parent / "results" / "risk_update.json")
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()
     rng = np.random.default_rng(0)
     params = load_default_params()
     big = traffic_scene(1000, rng)
@@ -151,8 +153,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         result["libsumo_step_interleaved_s"] = interleaved[0]
         result["risk_step_n20_interleaved_s"] = interleaved[1]
         result["risk_step_n20_interleaved_over_libsumo_step"] = interleaved[1] / interleaved[0]
+    # the machine's 1-minute load average at the start and at the end: the timings are only
+    # comparable between runs under similar load (the ratios are measured in one run)
+    result["load_average_1min_start"] = load_before[0]
+    result["load_average_1min_end"] = os.getloadavg()[0]
     for key, value in result.items():
-        if isinstance(value, float):
+        if key.startswith("load_average"):
+            print(f"{key:45s} {value:10.2f}")
+        elif isinstance(value, float):
             print(f"{key:45s} {value * 1e3:10.3f} ms" if key.endswith("_s") else
                   f"{key:45s} {value:10.3f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -73,12 +73,17 @@ class AggressivenessTracker:
         ratio *= ratio
         ratio *= ratio  # (v / v0)^4 by two squarings: a fraction of the cost of a power
         free = np.subtract(1.0, ratio, out=ratio)
-        brake = (v * closing_mps[:, None]) / self._brake_denominator
-        desired_gap = self.cfg.standstill_gap_m + np.maximum(0.0, v * self._headway_row + brake)
-        interaction = (desired_gap / np.maximum(gap_m, 0.1)[:, None]) ** 2
-        interaction *= has_leader[:, None]  # x * 0 = 0 exactly: no leader, no interaction
-        accel = self._max_accel_row * (free - interaction)
-        return np.maximum(accel, -EMERGENCY_DECEL_MPS2, out=accel)
+        # the IDM's interaction term, in place (the same operations in the same order)
+        term = v * self._headway_row
+        term += (v * closing_mps[:, None]) / self._brake_denominator
+        np.maximum(0.0, term, out=term)
+        term += self.cfg.standstill_gap_m  # desired gap
+        term /= np.maximum(gap_m, 0.1)[:, None]
+        term *= term
+        term *= has_leader[:, None]  # x * 0 = 0 exactly: no leader, no interaction
+        free -= term
+        free *= self._max_accel_row
+        return np.maximum(free, -EMERGENCY_DECEL_MPS2, out=free)
 
     def update(self, ids: Sequence[str], speed_mps: FloatArray, accel_mps2: FloatArray,
                closing_mps: FloatArray, gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
@@ -126,9 +131,9 @@ class AggressivenessTracker:
         resid *= 0.5
         updated = (1.0 - self.cfg.forgetting) * log_prior
         updated -= resid
-        updated -= updated.max(axis=1, keepdims=True)
+        updated -= np.maximum.reduce(updated, axis=1, keepdims=True)
         unnormalised = np.exp(updated)
-        total = unnormalised.sum(axis=1)
+        total = np.add.reduce(unnormalised, axis=1)
         updated -= np.log(total)[:, None]
         score = unnormalised @ self.grid_score
         score /= total

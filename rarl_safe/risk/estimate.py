@@ -82,20 +82,25 @@ def combine_weighted(ids: tuple[str, ...], members: Sequence[ModelEstimate | Non
     :data:`MODEL_NAMES` order (None = not run: weight 0): one stacked pass, the same sums in
     the same order. ``members`` of the result holds the members that ran."""
     n = len(ids)
-    stacked = np.zeros((len(MODEL_NAMES), 3, n))
+    stacked = np.zeros((len(MODEL_NAMES), 3, n))  # [member]: mean, mean^2 + variance, upper
+    ran: dict[str, ModelEstimate] = {}
     for k, est in enumerate(members):
         if est is not None:
-            stacked[k, 0], stacked[k, 2] = est.mean, est.upper_quantile
-            np.multiply(est.mean, est.mean, out=stacked[k, 1])
-            stacked[k, 1] += est.variance  # variance + mean^2
+            ran[MODEL_NAMES[k]] = est
+            row = stacked[k]
+            row[0], row[2] = est.mean, est.upper_quantile
+            np.multiply(est.mean, est.mean, out=row[1])
+            row[1] += est.variance
     stacked *= weights[:, None, None]
     total = stacked[0] + stacked[1]
     total += stacked[2]
-    mean = np.minimum(np.maximum(total[0], 0.0), 1.0)
-    var = np.maximum(total[1] - mean * mean, 0.0)
-    upper = np.minimum(np.maximum(total[2], 0.0), 1.0)
-    ran = {name: est for name, est in zip(MODEL_NAMES, members, strict=True) if est is not None}
-    return RiskEstimate(ids=ids, mean=mean, variance=var, upper_quantile=upper, members=ran,
+    ends = total[::2]  # the mean and the upper quantile, clipped to [0, 1] together
+    np.maximum(ends, 0.0, out=ends)
+    np.minimum(ends, 1.0, out=ends)
+    mean = total[0]
+    var = total[1] - mean * mean
+    np.maximum(var, 0.0, out=var)
+    return RiskEstimate(ids=ids, mean=mean, variance=var, upper_quantile=total[2], members=ran,
                         shield_statistic=cfg.shield_statistic)
 
 

@@ -12,7 +12,6 @@ from rarl_safe.risk.estimate import (
     ModelEstimate,
     RiskEstimate,
     check_features,
-    combine_weighted,
     normal_quantile,
 )
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
@@ -58,24 +57,26 @@ class RiskEstimator:
     def update(self, scene: RiskScene) -> RiskEstimate:
         """Extract this step's features from ``scene`` and update every vehicle's posterior."""
         checked = check_scene(scene)
-        return self._update(checked.ids, self.extractor.extract(checked), ids_checked=True)
+        # the extractor's features are finite and (N, F) by construction: no second check
+        return self._update(checked.ids, self.extractor.extract(checked))
 
     def update_features(self, ids: Sequence[str], features: FloatArray) -> RiskEstimate:
         """Update from precomputed (N, F) raw features of the vehicles ``ids``."""
-        return self._update(tuple(ids), features, ids_checked=False)
+        ids = tuple(ids)
+        return self._update(ids, check_features(ids, features, FEATURE_NAMES))
 
-    def _update(self, ids: tuple[str, ...], features: FloatArray,
-                ids_checked: bool) -> RiskEstimate:
-        raw = check_features(ids, features, FEATURE_NAMES, ids_checked)
+    def _update(self, ids: tuple[str, ...], raw: FloatArray) -> RiskEstimate:
         design = self._projection.design(raw)
         projected = self._projection.apply(design)  # every member's linear terms at once
         run = self._run
         members: list[ModelEstimate | None] = [None, None, None]
+        stacked = np.zeros((3, 3, len(ids)))  # each member's mean, variance, upper quantile
         if run[0]:
-            members[0] = self.particle.update(ids, projected[:, PF])
+            members[0] = self.particle.update(ids, projected[:, PF], out=stacked[0])
         if run[1]:
-            members[1] = self.kalman.update_projected(ids, projected[:, KALMAN])
+            members[1] = self.kalman.update_projected(ids, projected[:, KALMAN],
+                                                      out=stacked[1])
         if run[2]:
-            members[2] = logistic_member(projected, design, self._z_quantile)
-        return combine_weighted(ids, self._maps.apply(members), self._weights,
-                                self.cfg.ensemble)
+            members[2] = logistic_member(projected, design, self._z_quantile, out=stacked[2])
+        return self._maps.calibrate_and_combine(ids, stacked, members, self._weights,
+                                                self.cfg.ensemble)

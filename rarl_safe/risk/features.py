@@ -55,6 +55,7 @@ class LeaderConstants:
         self.response_time_s = float(shield_cfg.risk.response_time(r_ref))
         self.two_brake = 2.0 * shield_cfg.brake_mps2
         self.two_leader_brake = 2.0 * shield_cfg.leader_brake
+        self.two_brakes = np.array([[self.two_brake], [self.two_leader_brake]])
         inf = np.inf
         hw_cap, b_cap = cfg.time_headway_cap_s, cfg.barrier_cap_m
         self.initial = np.array([0.0, -hw_cap, 0.0, -b_cap])
@@ -62,36 +63,46 @@ class LeaderConstants:
         self.lower = np.array([-inf, -hw_cap, -inf, -b_cap])
 
 
+def relation_speeds(scene: CheckedScene, pairs: IntArray) -> FloatArray:
+    """(2, M) the follower's and the leader's speed of each relation, in one gather (a leader
+    -1 reads the trailing 0 of ``speed_ext``: a standing obstacle)."""
+    return np.asarray(scene.speed_ext.take(pairs.T))
+
+
 def leader_features(scene: CheckedScene, cfg: FeatureConfig, consts: LeaderConstants,
-                    diff: FloatArray) -> FloatArray:
+                    diff: FloatArray, speeds: FloatArray | None = None) -> FloatArray:
     """(N, 4): inverse TTC, time headway, DRAC and barrier, worst over each vehicle's leaders.
 
     Per relation with closing speed ``dv = v_f - v_l`` (``diff``, 0 for an obstacle's speed)
     and gap ``g`` (floored at ``min_gap_m``): ``1/TTC = max(dv, 0) / g``, ``THW = g / v_f``,
     ``DRAC = max(dv, 0)^2 / (2 g)``, ``h = barrier_m(g, v_f, v_l, r_ref)`` (the shield's
     barrier, with its risk-scheduled constants evaluated once). A vehicle takes the maximum
-    inverse TTC and DRAC and the minimum headway and barrier over its relations.
+    inverse TTC and DRAC and the minimum headway and barrier over its relations. ``speeds``:
+    (2, M) the follower's and the leader's speed per relation, when the caller has them.
     """
     pairs, gap = scene.pairs, scene.gap_m
     if not cfg.include_virtual_obstacles:
         keep = pairs[:, 1] >= 0
         pairs, gap, diff = pairs[keep], gap[keep], diff[keep]
+        speeds = None if speeds is None else speeds[:, keep]
     out = np.empty((scene.n, 4))
     out[:] = consts.initial
     m = pairs.shape[0]
     if m:
-        follower, leader = pairs[:, 0], pairs[:, 1]
-        v_f = scene.speed_mps[follower]
-        v_l = scene.speed_ext[leader]  # leader -1 reads the trailing 0 (a standing obstacle)
+        follower = pairs[:, 0]
+        if speeds is None:
+            speeds = relation_speeds(scene, pairs)
+        v_f = speeds[0]
         rel = np.empty((m, 4))
         closing = np.maximum(diff, 0.0)  # an opening gap is no collision course: 0, not < 0
         floored = np.maximum(gap, cfg.min_gap_m)
         np.divide(closing, floored, out=rel[:, 0])
         np.divide(closing * closing, 2.0 * floored, out=rel[:, 2])
-        headway = np.full(m, -cfg.time_headway_cap_s)
-        np.divide(-gap, v_f, out=headway, where=v_f > 0.0)  # at standstill: the cap
-        rel[:, 1] = headway
-        braking = v_f * v_f / consts.two_brake - v_l * v_l / consts.two_leader_brake
+        rel[:, 1] = -cfg.time_headway_cap_s  # at standstill: the cap
+        np.divide(-gap, v_f, out=rel[:, 1], where=v_f > 0.0)
+        squares = speeds * speeds  # v_f^2 / (2 b) - v_l^2 / (2 b_leader), both rows at once
+        squares /= consts.two_brakes
+        braking = squares[0] - squares[1]
         required = (consts.standstill_gap_m + consts.response_time_s * v_f
                     + np.maximum(braking, 0.0))
         np.subtract(required, gap, out=rel[:, 3])  # -barrier
@@ -109,14 +120,14 @@ def closest_vehicle_leader(scene: CheckedScene, diff: FloatArray,
     pairs = scene.pairs
     veh = pairs[:, 1] >= 0
     follower, g, d = pairs[veh, 0], scene.gap_m[veh], diff[veh]
-    gap = np.full(scene.n, np.inf)
+    gap = np.empty(scene.n)
+    gap.fill(np.inf)
     np.minimum.at(gap, follower, g)
     has = gap < np.inf
     closing = np.zeros(scene.n)
     closest = g == gap[follower]
     closing[follower[closest]] = d[closest]
-    gap[~has] = 0.0
-    return gap, closing, has
+    return np.where(has, gap, 0.0), closing, has
 
 
 class FeatureExtractor:
@@ -149,15 +160,17 @@ class FeatureExtractor:
         checked = scene if isinstance(scene, CheckedScene) else check_scene(scene)
         n = checked.n
         pairs = checked.pairs
-        diff = checked.speed_mps[pairs[:, 0]] - checked.speed_ext[pairs[:, 1]]
+        speeds = relation_speeds(checked, pairs)
+        diff = speeds[0] - speeds[1]
         out = np.empty((n, N_FEATURES))
-        out[:, _LEAD_COLUMNS] = leader_features(checked, self.cfg, self.leader_constants, diff)
+        out[:, _LEAD_COLUMNS] = leader_features(checked, self.cfg, self.leader_constants, diff,
+                                                speeds)
         gap, closing, has_leader = closest_vehicle_leader(checked, diff)
         human_idx, human_ids = self._human_rows(checked)
         score = np.zeros(n)
         score[human_idx] = self.tracker.update(
-            human_ids, checked.speed_mps[human_idx], checked.accel_mps2[human_idx],
-            closing[human_idx], gap[human_idx], has_leader[human_idx])
+            human_ids, checked.speed_mps.take(human_idx), checked.accel_mps2.take(human_idx),
+            closing.take(human_idx), gap.take(human_idx), has_leader.take(human_idx))
         if n <= DENSE_MAX:
             dense_neighbourhood(checked, self.cfg, score, out)
         else:

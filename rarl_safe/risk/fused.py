@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rarl_safe.risk.calibration import PROB_FLOOR
-from rarl_safe.risk.estimate import ModelEstimate
+from rarl_safe.risk.config import EnsembleConfig
+from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
 from rarl_safe.risk.params import RiskParams
 
 FloatArray = NDArray[np.float64]
@@ -70,14 +71,17 @@ class Projection:
         return np.asarray(design @ self.matrix)
 
 
-def logistic_member(projected: FloatArray, design: FloatArray,
-                    z_quantile: float) -> ModelEstimate:
-    """The calibrated logistic model (as ``logistic_estimate``) from the projection."""
+def logistic_member(projected: FloatArray, design: FloatArray, z_quantile: float,
+                    out: FloatArray | None = None) -> ModelEstimate:
+    """The calibrated logistic model (as ``logistic_estimate``) from the projection; ``out``:
+    an optional (3, N) array for its mean, variance and upper quantile."""
     logit = projected[:, LOGISTIC]
     quad = projected[:, 3:] * design
-    var = quad.sum(axis=1)
+    var = np.add.reduce(quad, axis=1)
     np.maximum(var, 0.0, out=var)
-    both = np.empty((2, logit.shape[0]))  # mean and upper quantile through one sigmoid
+    if out is None:
+        out = np.empty((3, logit.shape[0]))
+    both = out[::2]  # mean and upper quantile through one sigmoid
     both[0] = logit
     np.sqrt(var, out=both[1])
     both[1] *= z_quantile
@@ -87,10 +91,12 @@ def logistic_member(projected: FloatArray, design: FloatArray,
     both += 1.0
     both *= 0.5
     mean, upper = both[0], both[1]
-    spread = mean * (1.0 - mean)
+    spread = np.subtract(1.0, mean, out=out[1])
+    spread *= mean  # mean (1 - mean)
     spread *= spread
     spread *= var
-    return ModelEstimate(mean=mean, variance=spread, upper_quantile=np.maximum(upper, mean))
+    np.maximum(upper, mean, out=upper)
+    return ModelEstimate(mean=mean, variance=spread, upper_quantile=upper)
 
 
 class MemberMaps:
@@ -102,19 +108,32 @@ class MemberMaps:
         rows = np.repeat(np.asarray(self.mapped, dtype=np.int64), 2)
         self.scale = np.asarray(maps[rows, 0], dtype=float)[:, None]
         self.bias = np.asarray(maps[rows, 1], dtype=float)[:, None]
-        self.scale_of = {k: float(maps[k, 0]) for k in self.mapped}
+        self.member_scale = np.asarray(maps[self.mapped, 0], dtype=float)[:, None]
+        """(J, 1) the mapped members' scales ``a_m``, in the order of ``mapped``."""
+        index = np.asarray(self.mapped, dtype=np.int64)
+        self._block: slice | NDArray[np.int64] = (
+            slice(self.mapped[0], self.mapped[-1] + 1)
+            if self.mapped and self.mapped == list(range(self.mapped[0], self.mapped[-1] + 1))
+            else index)  # the mapped members' rows of a stacked array: a view when contiguous
+        self._scale3 = self.member_scale[:, :, None]
+        self._bias3 = np.asarray(maps[index, 1], dtype=float)[:, None, None]
 
     def apply(self, members: list[ModelEstimate | None]) -> list[ModelEstimate | None]:
         """Each mapped member's mean and upper quantile through its map, the variance by the
-        delta method at the mean (as ``calibration.calibrate``)."""
+        delta method at the mean (as ``calibration.calibrate``; the mapped members' rows are
+        stacked, so each step is one call for all of them)."""
         if not self.mapped:
             return members
-        n = next(m for m in members if m is not None).mean.shape[0]
-        q = np.empty((2 * len(self.mapped), n))
+        first = members[self.mapped[0]]  # a mapped member has run
+        assert first is not None
+        n = first.mean.shape[0]
+        n_mapped = len(self.mapped)
+        q = np.empty((2 * n_mapped, n))  # rows 2j, 2j + 1: member j's mean and upper quantile
+        var = np.empty((n_mapped, n))
         for j, k in enumerate(self.mapped):
             est = members[k]
             assert est is not None
-            q[2 * j], q[2 * j + 1] = est.mean, est.upper_quantile
+            q[2 * j], q[2 * j + 1], var[j] = est.mean, est.upper_quantile, est.variance
         np.maximum(q, PROB_FLOOR, out=q)
         np.minimum(q, 1.0 - PROB_FLOOR, out=q)
         mapped = np.log(q)
@@ -125,12 +144,63 @@ class MemberMaps:
         np.tanh(mapped, out=mapped)
         mapped += 1.0
         mapped *= 0.5
+        # delta method: variance * slope^2, slope = a p'(1 - p') / (p (1 - p)) at the mean,
+        # the products in the order of calibrate's
+        mean, q_mean = mapped[0::2], q[0::2]
+        slope = self.member_scale * mean
+        slope *= 1.0 - mean
+        denominator = 1.0 - q_mean
+        denominator *= q_mean
+        slope /= denominator
+        slope *= slope
+        var *= slope
         out = list(members)
         for j, k in enumerate(self.mapped):
-            est = members[k]
-            assert est is not None
-            mean, q_mean = mapped[2 * j], q[2 * j]
-            slope = self.scale_of[k] * mean * (1.0 - mean) / (q_mean * (1.0 - q_mean))
-            out[k] = ModelEstimate(mean=mean, variance=est.variance * slope**2,
+            out[k] = ModelEstimate(mean=mapped[2 * j], variance=var[j],
                                    upper_quantile=mapped[2 * j + 1])
         return out
+
+    def calibrate_and_combine(self, ids: tuple[str, ...], stacked: FloatArray,
+                              members: list[ModelEstimate | None], weights: FloatArray,
+                              cfg: EnsembleConfig) -> RiskEstimate:
+        """:meth:`apply` and ``combine_weighted`` on the members' outputs stacked in
+        ``stacked`` (3 members, 3: mean, variance, upper quantile; N), which ``members`` are
+        views of (zeros for a member not run). The mapped members are calibrated in place, so
+        no output is copied; the same operations in the same order as the two functions."""
+        if self.mapped:
+            raw = stacked[self._block, ::2]  # (J, 2, N) means and upper quantiles
+            q = np.maximum(raw, PROB_FLOOR)
+            np.minimum(q, 1.0 - PROB_FLOOR, out=q)
+            mapped = np.log(q)
+            mapped -= np.log1p(-q)
+            mapped *= self._scale3
+            mapped += self._bias3
+            mapped *= 0.5
+            np.tanh(mapped, out=mapped)
+            mapped += 1.0
+            mapped *= 0.5
+            mean, q_mean = mapped[:, 0], q[:, 0]
+            slope = self.member_scale * mean
+            slope *= 1.0 - mean
+            denominator = 1.0 - q_mean
+            denominator *= q_mean
+            slope /= denominator
+            slope *= slope
+            stacked[self._block, ::2] = mapped
+            stacked[self._block, 1] *= slope
+        # the ensemble: weighted sums of mean, mean^2 + variance and upper quantile
+        second = stacked[:, 0] * stacked[:, 0]
+        second += stacked[:, 1]
+        second *= weights[:, None]
+        ends = stacked[:, ::2] * weights[:, None, None]
+        total = ends[0] + ends[1]
+        total += ends[2]
+        np.maximum(total, 0.0, out=total)  # mean and upper quantile, clipped to [0, 1]
+        np.minimum(total, 1.0, out=total)
+        var = second[0] + second[1]
+        var += second[2]
+        var -= total[0] * total[0]
+        np.maximum(var, 0.0, out=var)
+        ran = {MODEL_NAMES[k]: est for k, est in enumerate(members) if est is not None}
+        return RiskEstimate(ids=ids, mean=total[0], variance=var, upper_quantile=total[1],
+                            members=ran, shield_statistic=cfg.shield_statistic)

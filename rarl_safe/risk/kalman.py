@@ -69,10 +69,12 @@ class KalmanRisk:
         post = prior + post_var * (innovation @ self.weighted_slope)
         return self._finish(ids, post, post_var)
 
-    def update_projected(self, ids: Sequence[str], measurement: FloatArray) -> ModelEstimate:
+    def update_projected(self, ids: Sequence[str], measurement: FloatArray,
+                         out: FloatArray | None = None) -> ModelEstimate:
         """:meth:`update` given ``measurement = (z - c) . (alpha R^-1 H)`` (N,) per vehicle,
         the part of the innovation term that does not depend on the prior (the estimator
-        computes it with the other members' linear terms in one product)."""
+        computes it with the other members' linear terms in one product). ``out``: an optional
+        (3, N) array for the estimate's mean, variance and upper quantile."""
         risk, var = self._state(ids)
         prior = self.base_rate - risk
         prior *= self.cfg.mean_reversion
@@ -85,14 +87,17 @@ class KalmanRisk:
         np.subtract(measurement, post, out=post)
         post *= post_var
         post += prior
-        return self._finish(ids, post, post_var)
+        return self._finish(ids, post, post_var, out)
 
-    def _finish(self, ids: Sequence[str], post: FloatArray,
-                post_var: FloatArray) -> ModelEstimate:
+    def _finish(self, ids: Sequence[str], post: FloatArray, post_var: FloatArray,
+                out: FloatArray | None = None) -> ModelEstimate:
         np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
         self.ids, self.risk, self.var = tuple(ids), post, post_var
-        upper = np.sqrt(post_var)
+        if out is None:
+            out = np.empty((3, post.shape[0]))
+        out[0], out[1] = post, post_var  # copies: the estimate does not alias the state
+        upper = np.sqrt(post_var, out=out[2])
         upper *= self.z_quantile
         upper += post
         np.minimum(np.maximum(upper, 0.0, out=upper), 1.0, out=upper)
-        return ModelEstimate(mean=post.copy(), variance=post_var.copy(), upper_quantile=upper)
+        return ModelEstimate(mean=out[0], variance=out[1], upper_quantile=upper)

@@ -34,6 +34,7 @@ DENSITY, SPEED_VAR, OCCLUDED, AGGRESSIVE = 3, 4, 6, 7
 """Columns of the neighbourhood features in ``FEATURE_NAMES``."""
 
 _OFF_DIAGONAL: dict[int, BoolArray] = {}
+_LANE_HOT: dict[bytes, FloatArray] = {}
 
 
 def _off_diagonal(n: int) -> BoolArray:
@@ -44,53 +45,76 @@ def _off_diagonal(n: int) -> BoolArray:
     return mask
 
 
-def _lanes_of(within: FloatArray, lane: IntArray) -> FloatArray:
-    """(N,) distinct lanes among each vehicle and its neighbours (``within`` has a unit
-    diagonal)."""
-    hot = lane[:, None] == np.arange(int(lane.max(initial=0)) + 1)
-    return np.asarray((within @ hot > 0.0).sum(axis=1), dtype=float)
+def _lane_one_hot(lane: IntArray) -> FloatArray:
+    """(N, L) one-hot lane indices as floats (cached per lane vector: lanes rarely change)."""
+    key = lane.tobytes()
+    hot = _LANE_HOT.get(key)
+    if hot is None:
+        if len(_LANE_HOT) > 256:  # scenes vary: keep the cache bounded
+            _LANE_HOT.clear()
+        hot = np.asarray(lane[:, None] == np.arange(int(lane.max(initial=0)) + 1), dtype=float)
+        hot.flags.writeable = False
+        _LANE_HOT[key] = hot
+    return hot
 
 
 def dense_neighbourhood(scene: CheckedScene, cfg: FeatureConfig, score: FloatArray,
                         out: FloatArray) -> None:
-    """Neighbourhood features of up to :data:`DENSE_MAX` vehicles into ``out`` (N, F)."""
+    """Neighbourhood features of up to :data:`DENSE_MAX` vehicles into ``out`` (N, F).
+
+    At these sizes the cost is the number of numpy calls and the (N, N, N) reductions, so
+    the symmetric (N, N) matrices are reduced along their first axis (the fast one) and the
+    occlusion test is laid out with the occluder first, so that its reduction over the
+    occluders runs along the first axis too.
+    """
     n = scene.n
     if n == 0:
         return
     xy, speed = scene.xy_m, scene.speed_mps
-    delta = np.empty((n, n, 2))  # [i, k]: from k to i
-    dx, dy = delta[:, :, 0], delta[:, :, 1]
-    np.subtract(xy[:, 0, None], xy[None, :, 0], out=dx)
-    np.subtract(xy[:, 1, None], xy[None, :, 1], out=dy)
-    dist = np.sqrt(dx * dx + dy * dy)
+    # [i, k]: from k to i, as one subtraction of complex numbers x + iy (componentwise, so
+    # the same values as subtracting x and y apart)
+    as_complex = np.ascontiguousarray(xy).view(np.complex128)  # (N, 1)
+    delta = (as_complex - as_complex.T).view(np.float64).reshape(n, n, 2)
+    dist = delta * delta
+    dist = dist[:, :, 0] + dist[:, :, 1]
+    np.sqrt(dist, out=dist)  # exactly symmetric: x_k - x_i = -(x_i - x_k) in floating point
     within = dist <= cfg.neighbourhood_radius_m  # a vehicle is within its own radius
     near = within & _off_diagonal(n)
     group = within.astype(float)
-    size = group.sum(axis=1)
+    size = np.add.reduce(group, axis=0)  # symmetric: the column sums are the row sums (exact)
     count = size - 1.0
     window_km = 2.0 * cfg.neighbourhood_radius_m / 1000.0
-    np.divide(count / window_km, _lanes_of(group, scene.lane_index), out=out[:, DENSITY])
-    mean = group @ speed / size
-    var = group @ (speed * speed) / size - mean * mean
+    lanes = np.add.reduce(group @ _lane_one_hot(scene.lane_index) > 0.0, axis=1)
+    np.divide(count / window_km, lanes, out=out[:, DENSITY])
+    mean = group @ speed
+    mean /= size
+    var = group @ (speed * speed)
+    var /= size
+    var -= mean * mean
     np.maximum(var, 0.0, out=out[:, SPEED_VAR])
     # Occlusion: k is hidden from i by a closer j when the angle between the unit vectors
     # i->k and i->j is below atan(w / d_ij), i.e. their dot product exceeds
     # cos atan(w / d_ij) = d_ij / sqrt(d_ij^2 + w^2). (Both vectors are negated here: the
-    # dot product is the same.)
+    # dot product is the same.) Only neighbours j occlude: a j beyond the radius is farther
+    # than any neighbour k, and j = i has a zero unit vector (dot 0, not above cos 0 = 0).
     unit = delta
     unit /= np.maximum(dist, 1e-9)[:, :, None]  # delta is not read again
     cosine = unit @ unit.transpose(0, 2, 1)  # [i, k, j]
-    cos_half = np.full((n, n), np.inf)  # only neighbours occlude
-    half_width_sq = cfg.vehicle_half_width_m**2
-    np.divide(dist, np.sqrt(dist * dist + half_width_sq), out=cos_half, where=near)
-    covered = np.greater(cosine, cos_half[:, None, :])
-    covered &= dist[:, None, :] < dist[:, :, None]
-    hidden = covered.any(axis=2)
+    cos_half = dist * dist
+    cos_half += cfg.vehicle_half_width_m**2
+    np.sqrt(cos_half, out=cos_half)
+    np.divide(dist, cos_half, out=cos_half)
+    # covers[j, i, k]: j covers k's bearing as seen from i; k is hidden when the closest such
+    # j is closer than k (occluder first: the minimum over j is a fast reduction; dist[j, i]
+    # is d_ij, dist being symmetric)
+    covers = np.greater(cosine.transpose(2, 0, 1), cos_half.T[:, :, None])
+    closest = np.minimum.reduce(np.where(covers, dist[:, :, None], np.inf), axis=0)
+    hidden = closest < dist
     hidden |= dist > cfg.sensor_range_m
     hidden &= near
-    np.divide(np.count_nonzero(hidden, axis=1), np.maximum(count, 1.0),
-              out=out[:, OCCLUDED])
-    np.max(near * score, axis=1, out=out[:, AGGRESSIVE])
+    np.divide(np.add.reduce(hidden, axis=1), np.maximum(count, 1.0), out=out[:, OCCLUDED])
+    # near is symmetric: column k lists the vehicles k is a neighbour of
+    out[:, AGGRESSIVE] = np.maximum.reduce(np.where(near, score[:, None], 0.0), axis=0)
 
 
 def neighbour_pairs(xy: FloatArray, radius: float) -> tuple[IntArray, IntArray, FloatArray]:

@@ -80,23 +80,25 @@ def systematic_resample(weight: FloatArray, rng: np.random.Generator) -> NDArray
     """(R, K) indices of the particles each row keeps, by systematic resampling (one uniform
     per row); weights must be normalised per row."""
     rows, k = weight.shape
-    cumulative = np.cumsum(weight, axis=1)
+    cumulative = np.add.accumulate(weight, axis=1)  # np.cumsum without its Python wrapper
     cumulative[:, -1] = 1.0  # rounding must not leave the last slot unreachable
-    row_index, row_start = _row_offsets(rows, k)
-    offset = row_index.astype(float).reshape(rows, 1)
     points = rng.random((rows, 1))
     points = points + _slots(k)
     points /= k
-    points += offset
-    cumulative += offset
+    if rows > 1:  # one search over all rows: row r's cumulative weights and points shifted by r
+        offset = _float_offsets(rows)
+        points += offset
+        cumulative += offset
     flat = np.searchsorted(cumulative.ravel(), points.ravel(), side="right")
     local = flat.reshape(rows, k)
-    local -= row_start
+    if rows > 1:  # (a single row's shift is 0: adding it changes nothing)
+        local -= _row_offsets(rows, k)[1]
     np.maximum(local, 0, out=local)
     return np.asarray(np.minimum(local, k - 1, out=local), dtype=np.int64)
 
 
 _SLOTS: dict[int, FloatArray] = {}
+_FLOAT_OFFSETS: dict[int, FloatArray] = {}
 
 
 def _slots(k: int) -> FloatArray:
@@ -105,6 +107,18 @@ def _slots(k: int) -> FloatArray:
     if got is None:
         got = np.arange(k, dtype=float)[None, :]
         _SLOTS[k] = got
+    return got
+
+
+def _float_offsets(rows: int) -> FloatArray:
+    """(R, 1) ``arange(rows)`` as floats (cached; read-only)."""
+    got = _FLOAT_OFFSETS.get(rows)
+    if got is None:
+        if len(_FLOAT_OFFSETS) > 256:
+            _FLOAT_OFFSETS.clear()
+        got = np.arange(rows, dtype=float).reshape(rows, 1)
+        got.flags.writeable = False
+        _FLOAT_OFFSETS[rows] = got
     return got
 
 
@@ -141,6 +155,7 @@ class ParticleFilter:
         self._ess_threshold = cfg.ess_fraction * k
         self._slot_uniform = self._uniform_slot(k)
         self._ess_uniform = self._uniform_ess(k)
+        self._scratch_rows: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     def _draw_prior(self, rows: int) -> FloatArray:
         z = self.prior_logit + self.prior_logit_std * self.rng.standard_normal(
@@ -158,15 +173,30 @@ class ParticleFilter:
         weight[fresh] = 1.0 / k
         self.ids, self.logit, self.weight = tuple(ids), logit, weight
 
-    def update(self, ids: Sequence[str], log_lr: FloatArray) -> ModelEstimate:
-        """One step: realign to ``ids``, predict, weight by ``log_lr`` (N,), estimate, resample."""
+    def _scratch(self, n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Work arrays, reused while N is unchanged (never part of the state): two (N, K) and
+        one (2, N, K)."""
+        got = self._scratch_rows
+        if got is None or got[0].shape[0] != n:
+            k = self.cfg.n_particles
+            got = (np.empty((n, k)), np.empty((n, k)), np.empty((2, n, k)))
+            self._scratch_rows = got
+        return got
+
+    def update(self, ids: Sequence[str], log_lr: FloatArray,
+               out: FloatArray | None = None) -> ModelEstimate:
+        """One step: realign to ``ids``, predict, weight by ``log_lr`` (N,), estimate, resample.
+
+        ``out``: an optional (3, N) array that receives the estimate's mean, variance and upper
+        quantile (the estimate's arrays are then its rows)."""
         cfg = self.cfg
         if ids is not self.ids and tuple(ids) != self.ids:
             self._realign(ids)
         n, k = self.logit.shape
-        noise = self.rng.standard_normal((n, k))
+        noise, work, pair = self._scratch(n)
+        self.rng.standard_normal(out=noise)  # the same draws as standard_normal((n, k))
         bound = cfg.logit_bound
-        z = self._keep * self.logit
+        z = np.multiply(self.logit, self._keep)
         z += self._pull
         noise *= cfg.walk_std
         z += noise
@@ -182,12 +212,14 @@ class ParticleFilter:
             # normalisation give 1/k back), so only the summary is computed
             w = self.weight
             estimate = uniform_summary(z + lr, w, self._slot_uniform)
+            if out is not None:
+                out[0], out[1], out[2] = estimate.mean, estimate.variance, estimate.upper_quantile
+                estimate = ModelEstimate(mean=out[0], variance=out[1], upper_quantile=out[2])
             self.ess = np.full(n, self._ess_uniform)
         else:
-            # Tempered weights; log-weights are renormalised by their row maximum, so the best
-            # particle has weight 1 before normalisation and a row can never lose all its mass.
             weight = self.weight
-            if not float(weight.min(initial=1.0)) > 0.0:  # zero or NaN weights: the slow path
+            # zero or NaN weights: the slow path
+            if not float(np.minimum.reduce(weight, axis=None, initial=1.0)) > 0.0:
                 lost = ~(weight > 0.0).any(axis=1)
                 if np.count_nonzero(lost):  # a row whose weights were all lost restarts uniform
                     weight[lost] = inv_k
@@ -195,22 +227,33 @@ class ParticleFilter:
             # 1 + r (lambda - 1) lies in [3e-4, e^30] for |z| <= 8 and |log lambda| <= 30,
             # so a normalised row cannot underflow (its largest weight is >= 3e-4 / K) and
             # no log / exp round trip is needed (it would only change the rounding)
-            mix = _sigmoid_inplace(z.copy())  # r of each particle
-            mix *= np.expm1(lr)
-            mix += 1.0
+            # r = sigmoid(z) of each particle and the reported sigmoid(z + log lambda), as
+            # _sigmoid_inplace, in one pass over both
+            shifted = z + lr
+            order = shifted.argsort(axis=1)  # sigmoid is monotone: sort the logits
+            np.negative(z, out=pair[0])
+            np.negative(shifted, out=pair[1])
+            np.exp(pair, out=pair)
+            pair += 1.0
+            np.divide(1.0, pair, out=pair)
+            factor = pair[0]
+            factor *= np.expm1(lr)
+            factor += 1.0
             if self.evidence_weight != 1.0:  # x ** 1 == x: skipped
-                np.power(mix, self.evidence_weight, out=mix)
-            w = np.multiply(weight, mix, out=mix)
-            w /= w.sum(axis=1, keepdims=True)
-            estimate = weighted_summary(z + lr, w, self.quantile)
-            w_sq = w * w
-            self.ess = np.divide(1.0, w_sq.sum(axis=1))
+                np.power(factor, self.evidence_weight, out=factor)
+            w = np.multiply(weight, factor)
+            w /= np.add.reduce(w, axis=1, keepdims=True)
+            estimate = _summary_sorted(order, pair[1], w, self.quantile, work, out)
+            np.multiply(w, w, out=work)
+            self.ess = np.divide(1.0, np.add.reduce(work, axis=1))
         self.logit, self.weight = z, w
         self.resampled = self.ess < self._ess_threshold
-        if np.count_nonzero(self.resampled):
-            rows = np.flatnonzero(self.resampled)
+        rows = self.resampled.nonzero()[0]  # np.flatnonzero without its Python wrappers
+        if rows.size:
             keep = systematic_resample(w[rows], self.rng)
-            self.logit[rows] = z[rows[:, None], keep]
+            # flat index into z (often a single row: a scalar shift)
+            keep += int(rows[0]) * k if rows.size == 1 else _row_offsets(n, k)[1][rows]
+            self.logit[rows] = z.take(keep)
             self.weight[rows] = inv_k
         return estimate
 
@@ -232,21 +275,38 @@ class ParticleFilter:
 
 def weighted_summary(logit: FloatArray, weight: FloatArray, quantile: float) -> ModelEstimate:
     """Mean, variance and upper quantile of ``sigmoid(logit)`` under per-row weights."""
-    risk = _sigmoid_inplace(np.array(logit, dtype=float))
-    weighted = weight * risk
-    mean = weighted.sum(axis=1)
+    return _summary_over(np.array(logit, dtype=float), weight, quantile)
+
+
+def _summary_over(risk: FloatArray, weight: FloatArray, quantile: float) -> ModelEstimate:
+    """:func:`weighted_summary` of the logits ``risk``, writing their sigmoid over them."""
+    order = risk.argsort(axis=1)  # sigmoid is monotone: sort the logits
+    return _summary_sorted(order, _sigmoid_inplace(risk), weight, quantile)
+
+
+def _summary_sorted(order: NDArray[np.int64], risk: FloatArray, weight: FloatArray,
+                    quantile: float, work: FloatArray | None = None,
+                    out: FloatArray | None = None) -> ModelEstimate:
+    """The summary from the risks, the argsort of their logits per row (overwritten), an
+    optional scratch array of their shape and an optional (3, N) output (mean, variance,
+    upper quantile)."""
+    n, k = risk.shape
+    if out is None:
+        out = np.empty((3, n))
+    weighted = np.multiply(weight, risk, out=work)
+    mean = np.add.reduce(weighted, axis=1, out=out[0])
     weighted *= risk
-    var = weighted.sum(axis=1)
+    var = np.add.reduce(weighted, axis=1, out=out[1])
     var -= mean * mean
     np.maximum(var, 0.0, out=var)
-    n, k = logit.shape
     rows, row_start = _row_offsets(n, k)
-    flat = np.argsort(logit, axis=1)  # sigmoid is monotone: sort the logits
-    flat += row_start  # flat index of each row's particles in increasing order
-    cumulative = np.cumsum(weight.take(flat), axis=1)
-    slot = np.count_nonzero(cumulative < quantile, axis=1)
+    order += row_start  # flat index of each row's particles in increasing order
+    cumulative = weight.take(order)
+    np.add.accumulate(cumulative, axis=1, out=cumulative)  # np.cumsum, in place
+    # cumulative increases: the count below the level is the first slot that reaches it
+    slot = np.add.reduce(cumulative < quantile, axis=1)
     np.minimum(slot, k - 1, out=slot)
-    upper = risk.take(flat[rows, slot])
+    upper = risk.take(order[rows, slot], out=out[2])
     return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
 
 

@@ -130,7 +130,17 @@ def _shaped(name: str, values: NDArray[Any], shape: tuple[int, ...]) -> None:
 def _all_finite(*arrays: NDArray[Any]) -> bool:
     """Cheap pre-check: a finite total means every entry is finite (an overflowing total only
     sends the caller to the element-wise check)."""
-    return math.isfinite(sum(float(np.add.reduce(a, axis=None)) for a in arrays))
+    total = 0.0
+    for a in arrays:  # a loop, not a generator: this runs every step
+        total += float(np.add.reduce(a, axis=None))
+    return math.isfinite(total)
+
+
+def _non_negative_and_finite(values: FloatArray) -> bool:
+    """Cheap pre-check of a non-empty array: its minimum >= 0 and its total finite (NaN fails
+    both comparisons)."""
+    return (float(np.minimum.reduce(values, axis=None)) >= 0.0
+            and math.isfinite(float(np.add.reduce(values, axis=None))))
 
 
 def check_scene(scene: RiskScene) -> CheckedScene:
@@ -152,12 +162,12 @@ def check_scene(scene: RiskScene) -> CheckedScene:
                              ("lane_index", lane, (n,)), ("xy_m", xy, (n, 2)),
                              ("controlled", controlled, (n,))):
         _shaped(name, arr, shape)
-    if n and not (_all_finite(speed, accel, xy) and float(speed.min()) >= 0.0):
+    if n and not (_non_negative_and_finite(speed) and _all_finite(accel, xy)):
         _finite("speed_mps", speed, ids, non_negative=True)
         _finite("accel_mps2", accel, ids)
         _finite("xy_m", xy, ids)
     # dtype.kind "iu": signed or unsigned integers (np.issubdtype costs microseconds a call)
-    if lane.size and (lane.dtype.kind not in "iu" or int(lane.min()) < 0):
+    if lane.size and (lane.dtype.kind not in "iu" or int(np.minimum.reduce(lane)) < 0):
         raise ValueError("scene.lane_index must hold integers >= 0")
     pairs = np.asarray(scene.pairs)
     if pairs.size == 0:
@@ -169,8 +179,11 @@ def check_scene(scene: RiskScene) -> CheckedScene:
     pairs = pairs.astype(np.int64, copy=False)
     m = pairs.shape[0]
     if m:
-        low, high = pairs.min(axis=0), pairs.max(axis=0)
-        if low[0] < 0 or low[1] < -1 or high[0] >= n or high[1] >= n:
+        # whole-array reductions (cheaper than per-column ones); the follower column is read
+        # only when some index is negative
+        low = int(np.minimum.reduce(pairs, axis=None))
+        if int(np.maximum.reduce(pairs, axis=None)) >= n or (low < 0 and (
+                low < -1 or int(np.minimum.reduce(pairs[:, 0])) < 0)):
             bad = ((pairs[:, 0] < 0) | (pairs[:, 0] >= n) | (pairs[:, 1] < -1)
                    | (pairs[:, 1] >= n))
             k = int(np.flatnonzero(bad)[0])
@@ -179,7 +192,7 @@ def check_scene(scene: RiskScene) -> CheckedScene:
     gap = np.asarray(scene.gap_m, dtype=float).reshape(-1) if m == 0 else np.asarray(
         scene.gap_m, dtype=float)
     _shaped("gap_m", gap, (m,))
-    if m and not (_all_finite(gap) and float(gap.min()) >= 0.0):
+    if m and not _non_negative_and_finite(gap):
         _finite("gap_m", gap, non_negative=True)
     return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel,
                         lane_index=lane.astype(np.int64, copy=False), xy_m=xy,

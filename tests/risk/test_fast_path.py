@@ -17,8 +17,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rarl_safe.risk import FeatureExtractor, RiskConfig, RiskEstimator, load_default_params
-from rarl_safe.risk.neighbours import neighbour_pairs
+from rarl_safe.risk import (
+    FEATURE_NAMES,
+    FeatureConfig,
+    FeatureExtractor,
+    RiskConfig,
+    RiskEstimator,
+    load_default_params,
+)
+from rarl_safe.risk.neighbours import (
+    AGGRESSIVE,
+    DENSE_MAX,
+    DENSITY,
+    OCCLUDED,
+    SPEED_VAR,
+    dense_neighbourhood,
+    neighbour_pairs,
+)
+from rarl_safe.risk.scene import check_scene
 from tests.risk.helpers import ToyScene, synthetic_params
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "golden_risk_step.json").read_text())
@@ -113,3 +129,52 @@ def test_neighbour_pairs_are_the_dense_ones() -> None:
     np.testing.assert_array_equal(rows, want_rows)
     np.testing.assert_array_equal(cols, want_cols)
     np.testing.assert_array_equal(dist, full[want_rows, want_cols])
+
+
+def direct_neighbourhood(scene: ToyScene, cfg: FeatureConfig, score: np.ndarray) -> np.ndarray:
+    """The dense neighbourhood features in their direct (N, N, N) formulation (the code before
+    the occlusion test was reordered for speed): columns density, speed variance, occluded
+    share, neighbour aggressiveness."""
+    xy, speed, n = scene.xy_m, scene.speed_mps, len(scene.ids)
+    delta = xy[:, None, :] - xy[None, :, :]
+    dist = np.sqrt(delta[:, :, 0] ** 2 + delta[:, :, 1] ** 2)
+    within = dist <= cfg.neighbourhood_radius_m
+    near = within & ~np.eye(n, dtype=bool)
+    group = within.astype(float)
+    size = group.sum(axis=1)
+    count = size - 1.0
+    hot = scene.lane_index[:, None] == np.arange(int(scene.lane_index.max()) + 1)
+    density = count / (2.0 * cfg.neighbourhood_radius_m / 1000.0) / (group @ hot > 0).sum(1)
+    mean = group @ speed / size
+    var = np.maximum(group @ (speed * speed) / size - mean * mean, 0.0)
+    unit = delta / np.maximum(dist, 1e-9)[:, :, None]
+    cosine = unit @ unit.transpose(0, 2, 1)  # [i, k, j]
+    cos_half = np.full((n, n), np.inf)
+    np.divide(dist, np.sqrt(dist * dist + cfg.vehicle_half_width_m**2), out=cos_half,
+              where=near)
+    covered = (cosine > cos_half[:, None, :]) & (dist[:, None, :] < dist[:, :, None])
+    hidden = (covered.any(axis=2) | (dist > cfg.sensor_range_m)) & near
+    occluded = np.count_nonzero(hidden, axis=1) / np.maximum(count, 1.0)
+    return np.stack([density, var, occluded, np.max(near * score, axis=1)], axis=1)
+
+
+@pytest.mark.parametrize("layout", ["random", "grid", "stacked"])
+def test_dense_neighbourhood_equals_the_direct_formulation(layout: str) -> None:
+    """Bit for bit, also with exact ties: equal distances and bearings on a grid, vehicles on
+    the same spot, neighbours exactly at the radius and at the sensor range."""
+    rng = np.random.default_rng(5)
+    cfg = FeatureConfig()
+    for n in (1, 2, 7, 20, DENSE_MAX):
+        if layout == "random":
+            xy = rng.uniform(-120.0, 120.0, (n, 2))
+        elif layout == "grid":  # lanes 3.5 m apart, slots 20 m apart: 80 m and 100 m occur
+            xy = np.stack([20.0 * (np.arange(n) // 3), 3.5 * (np.arange(n) % 3)], axis=1)
+        else:  # pairs of vehicles on the same spot, in a line
+            xy = np.stack([40.0 * (np.arange(n) // 2), np.zeros(n)], axis=1)
+        scene = ToyScene(ids=[f"v{i}" for i in range(n)], speed_mps=rng.uniform(0.0, 30.0, n),
+                         xy_m=xy, lane_index=np.arange(n) % 3)
+        score = rng.uniform(0.0, 1.0, n) * (rng.random(n) < 0.5)
+        out = np.full((n, len(FEATURE_NAMES)), np.nan)
+        dense_neighbourhood(check_scene(scene), cfg, score, out)
+        got = out[:, [DENSITY, SPEED_VAR, OCCLUDED, AGGRESSIVE]]
+        np.testing.assert_array_equal(got, direct_neighbourhood(scene, cfg, score))

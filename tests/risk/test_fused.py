@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from rarl_safe.risk import RiskConfig, load_default_params
+from rarl_safe.risk import EnsembleConfig, RiskConfig, load_default_params
 from rarl_safe.risk.calibration import calibrate
-from rarl_safe.risk.estimate import ModelEstimate, normal_quantile
+from rarl_safe.risk.estimate import ModelEstimate, combine_weighted, normal_quantile
 from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF, MemberMaps, Projection, logistic_member
 from rarl_safe.risk.kalman import KalmanRisk
 from rarl_safe.risk.logistic import logistic_estimate
@@ -70,3 +71,38 @@ def test_weighted_summary_quantile_is_the_weighted_order_statistic() -> None:
     np.testing.assert_allclose(est.upper_quantile, 1.0 / (1.0 + np.exp(-np.array([1.0, 0.5]))))
     r = 1.0 / (1.0 + np.exp(-logit))
     np.testing.assert_allclose(est.mean, (weight * r).sum(axis=1))
+
+
+@pytest.mark.parametrize("maps, run", [
+    ([[0.55, -2.66], [0.27, -3.3], [1.0, 0.0]], [True, True, True]),  # mapped rows 0, 1
+    ([[0.55, -2.66], [1.0, 0.0], [0.27, -3.3]], [True, True, True]),  # rows 0, 2: no view
+    ([[0.55, -2.66], [0.27, -3.3], [1.0, 0.0]], [False, True, True]),  # one member not run
+    ([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]], [True, True, True]),  # nothing mapped
+])
+def test_calibrate_and_combine_in_place_equals_apply_then_combine(
+        maps: list[list[float]], run: list[bool]) -> None:
+    rng = np.random.default_rng(2)
+    n = 9
+    table = np.asarray(maps)
+    weights = np.array([0.2, 0.5, 0.3])
+    stacked = np.zeros((3, 3, n))
+    members: list[ModelEstimate | None] = [None, None, None]
+    for k in range(3):
+        if run[k]:
+            stacked[k, 0] = rng.uniform(0.0, 1.0, n)
+            stacked[k, 1] = rng.uniform(0.0, 0.01, n)
+            stacked[k, 2] = np.minimum(stacked[k, 0] + 0.1, 1.0)
+            members[k] = ModelEstimate(mean=stacked[k, 0], variance=stacked[k, 1],
+                                       upper_quantile=stacked[k, 2])
+    copies = [None if m is None else ModelEstimate(m.mean.copy(), m.variance.copy(),
+                                                   m.upper_quantile.copy()) for m in members]
+    ids = tuple(f"v{i}" for i in range(n))
+    maps_ = MemberMaps(table, run)
+    want = combine_weighted(ids, maps_.apply(copies), weights, EnsembleConfig())
+    got = maps_.calibrate_and_combine(ids, stacked, members, weights, EnsembleConfig())
+    for name in ("mean", "variance", "upper_quantile"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert got.members.keys() == want.members.keys()
+    for key, est in want.members.items():
+        for name in ("mean", "variance", "upper_quantile"):
+            np.testing.assert_array_equal(getattr(got.members[key], name), getattr(est, name))
