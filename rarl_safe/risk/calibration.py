@@ -68,8 +68,10 @@ def calibrate(est: ModelEstimate, scale: float, bias: float) -> ModelEstimate:
     mapped *= 0.5
     mean, q_mean = mapped[0], q[0]
     slope = scale * mean * (1.0 - mean) / (q_mean * (1.0 - q_mean))
-    return ModelEstimate(mean=mean, variance=est.variance * slope**2,
-                         upper_quantile=mapped[1])
+    # the delta method explodes where the raw mean sits on the probability floor; no
+    # distribution on [0, 1] with mean m has a variance above m (1 - m) (Bhatia-Davis)
+    variance = np.minimum(est.variance * slope**2, mean * (1.0 - mean))
+    return ModelEstimate(mean=mean, variance=variance, upper_quantile=mapped[1])
 
 
 def fit_map(p: FloatArray, y: FloatArray) -> tuple[float, float]:

@@ -59,9 +59,11 @@ class RiskEstimate:
 def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
             cfg: EnsembleConfig, fitted_weights: FloatArray | None = None) -> RiskEstimate:
     """Average the members with ``cfg.weights`` (or, when None, ``fitted_weights``, else
-    equal weights): the mean and variance of their mixture, and the weighted average of their
-    quantiles (a mixture's own quantile would need every member's CDF; averaging quantiles is
-    the usual cheap bound-respecting substitute)."""
+    equal weights): the mean and variance of their mixture (the variance at most ``p (1 - p)``,
+    the most any distribution on [0, 1] with mean ``p`` can have: the Kalman member reports
+    its Gaussian state variance next to a mean clipped to [0, 1]), and the weighted average
+    of their quantiles (a mixture's own quantile would need every member's CDF; averaging
+    quantiles is the usual cheap bound-respecting substitute)."""
     chosen = cfg.weights if cfg.weights is not None else fitted_weights
     weights = np.asarray(chosen if chosen is not None else np.ones(3), dtype=float)
     weights = weights / weights.sum()
@@ -71,6 +73,7 @@ def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
     upper = sum(w * members[m].upper_quantile for w, m in zip(weights, MODEL_NAMES, strict=True))
     mean_arr = np.clip(np.asarray(mean, dtype=float), 0.0, 1.0)
     var_arr = np.maximum(np.asarray(second, dtype=float) - mean_arr**2, 0.0)
+    var_arr = np.minimum(var_arr, mean_arr * (1.0 - mean_arr))  # a risk lies in [0, 1]
     return RiskEstimate(ids=tuple(ids), mean=mean_arr, variance=var_arr,
                         upper_quantile=np.clip(np.asarray(upper, dtype=float), 0.0, 1.0),
                         members=dict(members), shield_statistic=cfg.shield_statistic)
@@ -100,6 +103,7 @@ def combine_weighted(ids: tuple[str, ...], members: Sequence[ModelEstimate | Non
     mean = total[0]
     var = total[1] - mean * mean
     np.maximum(var, 0.0, out=var)
+    np.minimum(var, mean * (1.0 - mean), out=var)  # a risk lies in [0, 1]: Bhatia-Davis
     return RiskEstimate(ids=ids, mean=mean, variance=var, upper_quantile=total[2], members=ran,
                         shield_statistic=cfg.shield_statistic)
 

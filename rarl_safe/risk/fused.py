@@ -154,6 +154,7 @@ class MemberMaps:
         slope /= denominator
         slope *= slope
         var *= slope
+        np.minimum(var, mean * (1.0 - mean), out=var)  # Bhatia-Davis bound, as calibrate's
         out = list(members)
         for j, k in enumerate(self.mapped):
             out[k] = ModelEstimate(mean=mapped[2 * j], variance=var[j],
@@ -186,8 +187,10 @@ class MemberMaps:
             denominator *= q_mean
             slope /= denominator
             slope *= slope
+            slope *= stacked[self._block, 1]  # the mapped variance (delta method) ...
+            np.minimum(slope, mean * (1.0 - mean), out=slope)  # ... at most m (1 - m)
             stacked[self._block, ::2] = mapped
-            stacked[self._block, 1] *= slope
+            stacked[self._block, 1] = slope
         # the ensemble: weighted sums of mean, mean^2 + variance and upper quantile
         second = stacked[:, 0] * stacked[:, 0]
         second += stacked[:, 1]
@@ -201,6 +204,7 @@ class MemberMaps:
         var += second[2]
         var -= total[0] * total[0]
         np.maximum(var, 0.0, out=var)
+        np.minimum(var, total[0] * (1.0 - total[0]), out=var)  # as combine's: at most p (1 - p)
         ran = {MODEL_NAMES[k]: est for k, est in enumerate(members) if est is not None}
         return RiskEstimate(ids=ids, mean=total[0], variance=var, upper_quantile=total[1],
                             members=ran, shield_statistic=cfg.shield_statistic)

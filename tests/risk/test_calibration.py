@@ -92,3 +92,30 @@ def test_ablation_stack_prefers_the_informative_member() -> None:
     assert weights[1] > 0.9 and abs(sum(weights) - 1.0) < 1e-9
     assert score == pytest.approx(float(np.mean((mix(weights, [noise, good]) - y) ** 2)))
     assert score < float(np.mean((good - y) ** 2)) + 1e-12
+
+
+def test_calibrated_variance_never_exceeds_the_bound_for_a_probability() -> None:
+    # a raw mean on the probability floor (a Kalman estimate clipped to 0) with a map that
+    # lifts it: the delta method's slope is ~1e4 there and gave variances above 1000
+    est = ModelEstimate(mean=np.array([0.0, 1e-7, 0.3, 1.0]),
+                        variance=np.array([0.04, 0.04, 0.01, 0.04]),
+                        upper_quantile=np.array([0.3, 0.3, 0.5, 1.0]))
+    out = calibrate(est, scale=0.5, bias=0.3)
+    bound = out.mean * (1.0 - out.mean)
+    assert np.all(out.variance <= bound)
+    assert out.variance[0] == pytest.approx(bound[0])  # the cap binds on the floor
+    slope = 0.5 * out.mean[2] * (1 - out.mean[2]) / (0.3 * 0.7)
+    assert out.variance[2] == pytest.approx(0.01 * slope**2)  # untouched inside the bound
+
+
+@pytest.mark.parametrize("n", [5, 20])
+def test_ensemble_variance_is_that_of_a_distribution_on_the_unit_interval(n: int) -> None:
+    from tests.risk.test_fast_path import scene_sequence
+
+    for params in (load_default_params(), replace(synthetic_params(),
+                                                  particle_evidence_weight=0.5)):
+        estimator = RiskEstimator(params, np.random.default_rng(3))
+        for scene in scene_sequence(n, 6, seed=n):
+            got = estimator.update(scene)
+            assert np.all(got.variance <= got.mean * (1.0 - got.mean) + 1e-15)
+            assert np.all(got.variance >= 0.0)
