@@ -14,6 +14,9 @@ Measured in one run:
   step after each SUMO step, ``*_interleaved_*`` keys): on a shared machine whose load
   changes from second to second this ratio is the robust one, since both medians come from
   the same seconds;
+- the reference is the world's step (``World.step``: commands, SUMO's step and the scene the
+  risk update reads); SUMO's ``simulationStep`` inside it is timed too (``*_simulation_step``
+  keys: the libsumo call alone, the stricter reading of "one libsumo step");
 - the 1-minute load average at the start and at the end of the run.
 
 Prints a table and writes JSON atomically. Usage:
@@ -52,9 +55,10 @@ def traffic_scene(n: int, rng: np.random.Generator, lanes: int = 3) -> ArrayScen
     lane, slot = idx % lanes, idx // lanes
     x = slot * 25.0 + rng.uniform(-3.0, 3.0, n)
     xy = np.stack([x, lane * 3.5], axis=1)
-    follower = idx[idx >= lanes]
-    pairs = np.stack([follower, follower - lanes], axis=1)
-    gap = x[follower - lanes] - x[follower] - 5.0
+    follower = idx[idx < n - lanes]  # the next slot of its lane is ahead (larger x)
+    leader = follower + lanes
+    pairs = np.stack([follower, leader], axis=1)
+    gap = x[leader] - x[follower] - 5.0
     return ArrayScene(ids=[f"veh{i}" for i in idx], speed_mps=rng.uniform(15.0, 30.0, n),
                         accel_mps2=rng.normal(0.0, 0.5, n), lane_index=lane, xy_m=xy,
                         controlled=idx % 5 != 0, pairs=pairs, gap_m=np.maximum(gap, 0.5))
@@ -71,9 +75,12 @@ def median_s(fn: Callable[[], object], repeats: int) -> float:
 
 
 def libsumo_step_s(repeats: int, between: Callable[[], object] | None = None,
-                   ) -> tuple[float, float | None] | None:
-    """Median wall time of one step of highway-merge-v0 at medium demand, after 60 s warm-up,
-    and, when ``between`` is given, the median time of one call of it made after each step."""
+                   ) -> tuple[float, float | None, float] | None:
+    """Median wall time of one step of highway-merge-v0 at medium demand (``World.step``:
+    commands, SUMO's step, the scene), after 60 s warm-up; when ``between`` is given, the
+    median time of one call of it made after each step; and the median of SUMO's own
+    ``simulationStep`` inside those steps (the libsumo call alone, with the world's
+    subscriptions)."""
     try:
         from scenarios.sumo import World
         from scenarios.sumo.reference import idm_accel
@@ -84,17 +91,32 @@ def libsumo_step_s(repeats: int, between: Callable[[], object] | None = None,
         scene = world.start()
         while world.time_s < 60.0:
             scene = world.step(idm_accel(scene))
-        times, other = [], []
-        for _ in range(repeats):
-            accel = idm_accel(scene)
+        sumo: Any = world.sumo
+        real_step = sumo.simulationStep
+        sim_times: list[float] = []
+
+        def timed_step(*args: object) -> object:
             start = time.perf_counter()
-            scene = world.step(accel)
-            times.append(time.perf_counter() - start)
-            if between is not None:
+            out = real_step(*args)
+            sim_times.append(time.perf_counter() - start)
+            return out
+
+        times, other = [], []
+        sumo.simulationStep = timed_step  # libsumo is a module: restored below
+        try:
+            for _ in range(repeats):
+                accel = idm_accel(scene)
                 start = time.perf_counter()
-                between()
-                other.append(time.perf_counter() - start)
-    return statistics.median(times), statistics.median(other) if other else None
+                scene = world.step(accel)
+                times.append(time.perf_counter() - start)
+                if between is not None:
+                    start = time.perf_counter()
+                    between()
+                    other.append(time.perf_counter() - start)
+        finally:
+            sumo.simulationStep = real_step
+    return (statistics.median(times), statistics.median(other) if other else None,
+            statistics.median(sim_times))
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -146,13 +168,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     timed = libsumo_step_s(args.repeats * 4)
     sumo = timed[0] if timed else None
     result["libsumo_step_highway_medium_s"] = sumo
+    sim = timed[2] if timed else None
+    result["libsumo_simulation_step_s"] = sim
     for key in ("risk_step_n20", "risk_step_n20_k256", "risk_step_n20_weighted_members_only"):
         result[f"{key}_over_libsumo_step"] = result[f"{key}_s"] / sumo if sumo else None
+        result[f"{key}_over_simulation_step"] = result[f"{key}_s"] / sim if sim else None
     interleaved = libsumo_step_s(args.repeats * 4, lambda: small_estimator.update(small))
     if interleaved is not None and interleaved[1] is not None:
         result["libsumo_step_interleaved_s"] = interleaved[0]
         result["risk_step_n20_interleaved_s"] = interleaved[1]
         result["risk_step_n20_interleaved_over_libsumo_step"] = interleaved[1] / interleaved[0]
+        result["simulation_step_interleaved_s"] = interleaved[2]
+        result["risk_step_n20_interleaved_over_simulation_step"] = (interleaved[1]
+                                                                   / interleaved[2])
     # the machine's 1-minute load average at the start and at the end: the timings are only
     # comparable between runs under similar load (the ratios are measured in one run)
     result["load_average_1min_start"] = load_before[0]
