@@ -28,7 +28,12 @@ before it (and its rear not past it).
 - never when the ego is inside and the foe outside, nor when the foe follows the ego (its
   leader is the ego: they have merged).
 The ego's arrival time assumes it accelerates at ``EGO_ACCEL`` from its current speed; the
-foe's assumes constant speed.
+foe's assumes constant speed, except for an ego whose link has no priority: there the foe is
+the worst case its vType allows and a "go" given once the ego can no longer stop is final
+(:mod:`scenarios.sumo.yield_gate`), so that a yield obstacle never appears inside the
+stopping distance of a vehicle that obeyed the earlier ones. A vehicle whose front has left
+the junction while its rear still covers a point is a foe there too
+(:mod:`scenarios.sumo.junction_tails`).
 
 Paths from the same incoming lane share their start: while a vehicle ahead on such a diverging
 path (any lane of its chain) has not moved its rear to where the paths are
@@ -49,8 +54,10 @@ from typing import Any
 import numpy as np
 
 from scenarios.sumo.context import ObstacleKind
+from scenarios.sumo.junction_tails import Tails, tail_rows
 from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.scene import ObstacleRows, _f, _i2
+from scenarios.sumo.yield_gate import YieldGate
 
 CONFLICT_MARGIN_M = 4.0
 AT_POINT_M = 2.5
@@ -117,9 +124,12 @@ class NextLinks:
         self._tls: dict[str, str] = {}
         self._width: dict[str, float] = {}
         self.conf_sin = conflict_sines(net)
+        self.gate = YieldGate(net)
+        self.tails = Tails(net)
 
     def new_step(self) -> None:
         self._tls.clear()
+        self.gate.new_step()
 
     def tls_state(self, tls_id: str) -> str:
         """The light's current state string (one letter per link), read once per step."""
@@ -131,6 +141,8 @@ class NextLinks:
     def forget(self, vid: str) -> None:
         self._cache.pop(vid, None)
         self._width.pop(vid, None)
+        self.gate.forget(vid)
+        self.tails.forget(vid)
 
     def widths(self, ids: list[str], idx: np.ndarray) -> np.ndarray:
         """Widths (m) of vehicles ``ids[idx]``; SUMO is asked once per vehicle."""
@@ -217,6 +229,7 @@ def junction_rows(
         for vid in [v for v in entered if v not in active]:
             del entered[vid]
     ego = np.flatnonzero(controlled & (code >= 0))
+    tail_rows(next_links, ids, lanes, lane_path, pos, length, ego, code, d0, rows)
     foe = np.flatnonzero(code >= 0)
     empty = (_i2([]), _f([]), _f([]), np.zeros(0, dtype=bool))
     if ego.size == 0:
@@ -255,6 +268,13 @@ def junction_rows(
     y_both = np.where(cover_i != cover_j, cover_j,
                       np.where(waiting, False, np.where(prio[ei] != prio[fj], ~prio[ei], later)))
     t_foe = df / np.maximum(speed[fj], 0.1)
+    minor = ~prio[ei]
+    # links without priority: the worst-case foe (scenarios/sumo/yield_gate.py), unless it is
+    # stopped at a link without priority itself (it must give way: a red light, a yield)
+    wc = minor & (prio[fj] | (speed[fj] >= STOPPED_MPS))
+    if wc.any():
+        t_foe = np.where(wc, next_links.gate.foe_arrival_s(lanes, fj, code[fj], df, speed[fj]),
+                         t_foe)
     late = t_foe < _arrival_s(de + length[ei], speed[ei], EGO_ACCEL) + yield_horizon_s
     y_out = (foe_in & (cover_j | late)) | (~prio[ei] & late)
     y = np.where(ego_in & foe_in, y_both, np.where(ego_in, False, y_out))
@@ -263,11 +283,17 @@ def junction_rows(
         real = following[:, 1] >= 0
         fol[following[real, 0], following[real, 1]] = True
         y &= ~fol[fj, ei]
-    if y.any():
+        late &= ~fol[fj, ei]
+    show = y
+    if minor.any():  # a "go" given past the point where the ego can stop is final
+        y, show = next_links.gate.decide(ids, ei, fj, code[ei], code[fj], minor, y, late,
+                                         cover_j, np.maximum(de - CONFLICT_MARGIN_M, 0.0),
+                                         speed[ei], ego_in, foe_in)
+    if show.any():
         # an occupied conflict point keeps an outside ego at the stop line (do not enter)
         gap = np.where(~ego_in & foe_in & cover_j, d0[ei], de - CONFLICT_MARGIN_M)
-        rows.extend(np.stack([ei[y], np.full(int(y.sum()), -1)], axis=1),
-                    np.maximum(gap[y], 0.0), ObstacleKind.CONFLICT)
+        rows.extend(np.stack([ei[show], np.full(int(show.sum()), -1)], axis=1),
+                    np.maximum(gap[show], 0.0), ObstacleKind.CONFLICT)
     return np.stack([ei, fj], axis=1), de, df, y.astype(bool)
 
 
