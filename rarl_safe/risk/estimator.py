@@ -15,7 +15,7 @@ from rarl_safe.risk.estimate import (
     normal_quantile,
 )
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
-from rarl_safe.risk.fused import KALMAN, PF, MemberMaps, Projection, logistic_member
+from rarl_safe.risk.fused import PF, MemberMaps, Projection, members_and_ensemble
 from rarl_safe.risk.kalman import KalmanRisk
 from rarl_safe.risk.params import RiskParams
 from rarl_safe.risk.particle import ParticleFilter
@@ -73,10 +73,6 @@ class RiskEstimator:
         stacked = np.zeros((3, 3, len(ids)))  # each member's mean, variance, upper quantile
         if run[0]:
             members[0] = self.particle.update(ids, projected[:, PF], out=stacked[0])
-        if run[1]:
-            members[1] = self.kalman.update_projected(ids, projected[:, KALMAN],
-                                                      out=stacked[1])
-        if run[2]:
-            members[2] = logistic_member(projected, design, self._z_quantile, out=stacked[2])
-        return self._maps.calibrate_and_combine(ids, stacked, members, self._weights,
-                                                self.cfg.ensemble)
+        return members_and_ensemble(ids, self.kalman, self._maps, projected, design,
+                                    self._z_quantile, stacked, members, run, self._weights,
+                                    self.cfg.ensemble)

@@ -4,8 +4,11 @@ At the scene sizes of a rollout (tens of vehicles) a step's cost is the number o
 not the arithmetic, so every linear function of the standardised features that the members
 read (the particle filter's tempered log likelihood ratio, the Kalman update's weighted
 measurement, the logistic model's calibrated logit and the first factor of its variance's
-quadratic form) is one column of one matrix, applied in one product; the members' calibration
-maps run on one stacked array, and the ensemble sums into one buffer. The results are those
+quadratic form) is one column of one matrix, applied in one product (BLAS); the rest (the
+Kalman update, the logistic member, the calibration maps and the ensemble) runs in compiled
+kernels (``_kernels_estimator``) on one stacked array, around numpy's two ``tanh`` calls
+(:func:`members_and_ensemble`), with the operations of the numpy version
+(``tests/risk/reference_estimator.py``) in its order: bit for bit the same. The results are those
 of ``params.log_likelihood_ratio``, ``KalmanRisk.update``, ``logistic_estimate``,
 ``calibrate`` and ``combine_weighted`` up to rounding (the sums are regrouped:
 ``tests/risk/test_fast_path.py`` holds them to 1e-12 of the recorded outputs).
@@ -16,9 +19,19 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_estimator import (
+    calibrate_and_ensemble,
+    calibration_before_tanh,
+    logistic_after_tanh,
+    logistic_before_tanh,
+    members_after_tanh,
+    members_before_tanh,
+    standardise_into,
+)
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.config import EnsembleConfig
 from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
+from rarl_safe.risk.kalman import KalmanRisk
 from rarl_safe.risk.params import RiskParams
 
 FloatArray = NDArray[np.float64]
@@ -61,9 +74,7 @@ class Projection:
             buf = np.empty((n, raw.shape[1] + 1))
             buf[:, 0] = 1.0
             self._design[n] = buf
-        z = buf[:, 1:]
-        np.subtract(raw, self.mean, out=z)
-        z /= self.std
+        standardise_into(raw, self.mean, self.std, buf)
         return buf
 
     def apply(self, design: FloatArray) -> FloatArray:
@@ -75,28 +86,19 @@ def logistic_member(projected: FloatArray, design: FloatArray, z_quantile: float
                     out: FloatArray | None = None) -> ModelEstimate:
     """The calibrated logistic model (as ``logistic_estimate``) from the projection; ``out``:
     an optional (3, N) array for its mean, variance and upper quantile."""
-    logit = projected[:, LOGISTIC]
-    quad = projected[:, 3:] * design
-    var = np.add.reduce(quad, axis=1)
-    np.maximum(var, 0.0, out=var)
+    n, width = design.shape
+    if projected.shape != (n, 3 + width):  # the kernels do not check bounds
+        raise ValueError(f"projected must have shape ({n}, {3 + width}) for a design of shape "
+                         f"{design.shape}, got {projected.shape}")
     if out is None:
-        out = np.empty((3, logit.shape[0]))
-    both = out[::2]  # mean and upper quantile through one sigmoid
-    both[0] = logit
-    np.sqrt(var, out=both[1])
-    both[1] *= z_quantile
-    both[1] += logit
-    both *= 0.5
+        out = np.empty((3, n))
+    elif out.shape != (3, n):
+        raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+    logistic_before_tanh(projected, design, LOGISTIC, z_quantile, out)
+    both = out[::2]  # mean and upper quantile through one (numpy's) tanh
     np.tanh(both, out=both)
-    both += 1.0
-    both *= 0.5
-    mean, upper = both[0], both[1]
-    spread = np.subtract(1.0, mean, out=out[1])
-    spread *= mean  # mean (1 - mean)
-    spread *= spread
-    spread *= var
-    np.maximum(upper, mean, out=upper)
-    return ModelEstimate(mean=mean, variance=spread, upper_quantile=upper)
+    logistic_after_tanh(out)
+    return ModelEstimate(mean=out[0], variance=out[1], upper_quantile=out[2])
 
 
 class MemberMaps:
@@ -111,12 +113,19 @@ class MemberMaps:
         self.member_scale = np.asarray(maps[self.mapped, 0], dtype=float)[:, None]
         """(J, 1) the mapped members' scales ``a_m``, in the order of ``mapped``."""
         index = np.asarray(self.mapped, dtype=np.int64)
-        self._block: slice | NDArray[np.int64] = (
-            slice(self.mapped[0], self.mapped[-1] + 1)
-            if self.mapped and self.mapped == list(range(self.mapped[0], self.mapped[-1] + 1))
-            else index)  # the mapped members' rows of a stacked array: a view when contiguous
-        self._scale3 = self.member_scale[:, :, None]
-        self._bias3 = np.asarray(maps[index, 1], dtype=float)[:, None, None]
+        self._mapped_index = index
+        self._scale_flat = np.ascontiguousarray(maps[index, 0], dtype=float)
+        self._bias_flat = np.ascontiguousarray(maps[index, 1], dtype=float)
+        self._buffers: tuple[FloatArray, FloatArray] | None = None
+
+    def _scratch(self, n: int) -> tuple[FloatArray, FloatArray]:
+        """The maps' (J, 2, N) clipped inputs and half logits, reused while N is unchanged."""
+        got = self._buffers
+        if got is None or got[0].shape[2] != n:
+            shape = (len(self.mapped), 2, n)
+            got = (np.empty(shape), np.empty(shape))
+            self._buffers = got
+        return got
 
     def apply(self, members: list[ModelEstimate | None]) -> list[ModelEstimate | None]:
         """Each mapped member's mean and upper quantile through its map, the variance by the
@@ -163,48 +172,67 @@ class MemberMaps:
 
     def calibrate_and_combine(self, ids: tuple[str, ...], stacked: FloatArray,
                               members: list[ModelEstimate | None], weights: FloatArray,
-                              cfg: EnsembleConfig) -> RiskEstimate:
+                              cfg: EnsembleConfig, logistic_after_tanh: bool = False,
+                              ) -> RiskEstimate:
         """:meth:`apply` and ``combine_weighted`` on the members' outputs stacked in
         ``stacked`` (3 members, 3: mean, variance, upper quantile; N), which ``members`` are
         views of (zeros for a member not run). The mapped members are calibrated in place, so
-        no output is copied; the same operations in the same order as the two functions."""
-        if self.mapped:
-            raw = stacked[self._block, ::2]  # (J, 2, N) means and upper quantiles
-            q = np.maximum(raw, PROB_FLOOR)
-            np.minimum(q, 1.0 - PROB_FLOOR, out=q)
-            mapped = np.log(q)
-            mapped -= np.log1p(-q)
-            mapped *= self._scale3
-            mapped += self._bias3
-            mapped *= 0.5
-            np.tanh(mapped, out=mapped)
-            mapped += 1.0
-            mapped *= 0.5
-            mean, q_mean = mapped[:, 0], q[:, 0]
-            slope = self.member_scale * mean
-            slope *= 1.0 - mean
-            denominator = 1.0 - q_mean
-            denominator *= q_mean
-            slope /= denominator
-            slope *= slope
-            slope *= stacked[self._block, 1]  # the mapped variance (delta method) ...
-            np.minimum(slope, mean * (1.0 - mean), out=slope)  # ... at most m (1 - m)
-            stacked[self._block, ::2] = mapped
-            stacked[self._block, 1] = slope
-        # the ensemble: weighted sums of mean, mean^2 + variance and upper quantile
-        second = stacked[:, 0] * stacked[:, 0]
-        second += stacked[:, 1]
-        second *= weights[:, None]
-        ends = stacked[:, ::2] * weights[:, None, None]
-        total = ends[0] + ends[1]
-        total += ends[2]
-        np.maximum(total, 0.0, out=total)  # mean and upper quantile, clipped to [0, 1]
-        np.minimum(total, 1.0, out=total)
-        var = second[0] + second[1]
-        var += second[2]
-        var -= total[0] * total[0]
-        np.maximum(var, 0.0, out=var)
-        np.minimum(var, total[0] * (1.0 - total[0]), out=var)  # as combine's: at most p (1 - p)
+        no output is copied; the same operations in the same order as the two functions.
+        ``logistic_after_tanh``: ``stacked[2]`` holds the logistic member after its ``tanh``
+        only (:func:`members_and_ensemble`), finished here first."""
+        if stacked.ndim != 3 or stacked.shape[:2] != (3, 3) or np.shape(weights) != (3,):
+            raise ValueError(f"stacked must be (3, 3, N) and weights (3,), got "
+                             f"{stacked.shape} and {np.shape(weights)}")
+        n = stacked.shape[2]
+        n_mapped = self._mapped_index.shape[0]
+        q, mapped = self._scratch(n)
+        if logistic_after_tanh:  # the logistic member's last stage first (one kernel call)
+            members_after_tanh(True, stacked, self._mapped_index, self._scale_flat,
+                               self._bias_flat, PROB_FLOOR, q, mapped)
+        elif n_mapped:
+            calibration_before_tanh(stacked, self._mapped_index, self._scale_flat,
+                                    self._bias_flat, PROB_FLOOR, q, mapped)
+        if n_mapped:
+            np.tanh(mapped, out=mapped)  # numpy's tanh, on the same (J, 2, N) layout as before
+        result = np.empty((3, n))  # the ensemble's mean, upper quantile and variance
+        total, var = result[:2], result[2]
+        calibrate_and_ensemble(stacked, self._mapped_index, self._scale_flat, q, mapped,
+                               np.asarray(weights, dtype=float), total, var)
         ran = {MODEL_NAMES[k]: est for k, est in enumerate(members) if est is not None}
         return RiskEstimate(ids=ids, mean=total[0], variance=var, upper_quantile=total[1],
                             members=ran, shield_statistic=cfg.shield_statistic)
+
+
+_NO_STATE = np.zeros(0)
+
+
+def members_and_ensemble(ids: tuple[str, ...], kalman: KalmanRisk, maps: MemberMaps,
+                         projected: FloatArray, design: FloatArray, z_quantile: float,
+                         stacked: FloatArray, members: list[ModelEstimate | None],
+                         run: list[bool], weights: FloatArray,
+                         cfg: EnsembleConfig) -> RiskEstimate:
+    """The Kalman update (as ``KalmanRisk.update_projected``), the logistic member (as
+    :func:`logistic_member`), the calibration maps and the ensemble (as
+    :meth:`MemberMaps.calibrate_and_combine`) after the particle filter's row of ``stacked``
+    (``members[0]``): three kernel calls around numpy's two ``tanh`` calls, the same
+    operations in the same order."""
+    n = len(ids)
+    risk = var = post = post_var = _NO_STATE
+    if run[KALMAN]:
+        risk, var = kalman.state(ids)
+        post, post_var = np.empty(n), np.empty(n)  # the new state (the estimate's are copies)
+    members_before_tanh(run[KALMAN], run[LOGISTIC], risk, var, projected, design, KALMAN,
+                        LOGISTIC, kalman.base_rate, kalman.cfg.mean_reversion,
+                        kalman.cfg.process_var, kalman.information, kalman.z_quantile,
+                        z_quantile, post, post_var, stacked)
+    for k in (KALMAN, LOGISTIC):
+        if run[k]:
+            members[k] = ModelEstimate(mean=stacked[k, 0], variance=stacked[k, 1],
+                                       upper_quantile=stacked[k, 2])
+    if run[KALMAN]:
+        kalman.set_state(ids, post, post_var)
+    if run[LOGISTIC]:
+        both = stacked[LOGISTIC, ::2]  # as logistic_member: mean and upper quantile together
+        np.tanh(both, out=both)
+    return maps.calibrate_and_combine(ids, stacked, members, weights, cfg,
+                                      logistic_after_tanh=run[LOGISTIC])

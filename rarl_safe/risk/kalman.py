@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_estimator import kalman_step
 from rarl_safe.risk.config import KalmanConfig
 from rarl_safe.risk.estimate import ModelEstimate, normal_quantile
 from rarl_safe.risk.params import RiskParams
@@ -48,7 +49,7 @@ class KalmanRisk:
         self.risk = np.zeros(0)
         self.var = np.zeros(0)
 
-    def _state(self, ids: Sequence[str]) -> tuple[FloatArray, FloatArray]:
+    def state(self, ids: Sequence[str]) -> tuple[FloatArray, FloatArray]:
         """The previous risk and variance realigned to ``ids`` (new vehicles: the prior)."""
         if ids is self.ids or tuple(ids) == self.ids:  # same vehicles: no realignment
             return self.risk, self.var
@@ -61,7 +62,7 @@ class KalmanRisk:
 
     def update(self, ids: Sequence[str], standardised: FloatArray) -> ModelEstimate:
         """One step for the (N, F) standardised features of the vehicles ``ids``."""
-        risk, var = self._state(ids)
+        risk, var = self.state(ids)
         prior = risk + self.cfg.mean_reversion * (self.base_rate - risk)
         prior_var = var + self.cfg.process_var
         post_var = 1.0 / (1.0 / prior_var + self.information)
@@ -75,19 +76,25 @@ class KalmanRisk:
         the part of the innovation term that does not depend on the prior (the estimator
         computes it with the other members' linear terms in one product). ``out``: an optional
         (3, N) array for the estimate's mean, variance and upper quantile."""
-        risk, var = self._state(ids)
-        prior = self.base_rate - risk
-        prior *= self.cfg.mean_reversion
-        prior += risk
-        prior_var = var + self.cfg.process_var
-        post_var = np.divide(1.0, prior_var)
-        post_var += self.information
-        np.divide(1.0, post_var, out=post_var)
-        post = prior * self.information
-        np.subtract(measurement, post, out=post)
-        post *= post_var
-        post += prior
-        return self._finish(ids, post, post_var, out)
+        risk, var = self.state(ids)
+        n = risk.shape[0]
+        measurement = np.asarray(measurement, dtype=float)
+        if measurement.shape != (n,):  # the kernel does not check bounds
+            raise ValueError(f"measurement must have shape ({n},), got {measurement.shape}")
+        if out is None:
+            out = np.empty((3, n))
+        elif out.shape != (3, n):
+            raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+        post, post_var = np.empty(n), np.empty(n)  # the new state (the estimate's are copies)
+        kalman_step(risk, var, measurement, self.base_rate,
+                    self.cfg.mean_reversion, self.cfg.process_var, self.information,
+                    self.z_quantile, post, post_var, out)
+        self.set_state(ids, post, post_var)
+        return ModelEstimate(mean=out[0], variance=out[1], upper_quantile=out[2])
+
+    def set_state(self, ids: Sequence[str], risk: FloatArray, var: FloatArray) -> None:
+        """Take ``risk`` and ``var`` (N,) as the posterior of the vehicles ``ids``."""
+        self.ids, self.risk, self.var = tuple(ids), risk, var
 
     def _finish(self, ids: Sequence[str], post: FloatArray, post_var: FloatArray,
                 out: FloatArray | None = None) -> ModelEstimate:

@@ -19,7 +19,10 @@ from the conflict class with probability ``q = r lambda / (r lambda + 1 - r)``, 
 quantity that labels can calibrate; :meth:`ParticleFilter.latent_estimate` summarises ``r``.
 The prior's logit location is chosen so that the prior mean of ``r`` is the base rate.
 
-All randomness comes from the one ``np.random.Generator`` given to the filter.
+All randomness comes from the one ``np.random.Generator`` given to the filter. The step's
+arithmetic runs in compiled kernels (``_kernels_particle``); the draws and the argsort stay in
+numpy, and the results equal the numpy version's (``tests/risk/reference_estimator.py``) bit
+for bit.
 """
 
 from __future__ import annotations
@@ -30,6 +33,12 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_particle import (
+    pf_predict,
+    pf_resample,
+    pf_weigh,
+    systematic_indices,
+)
 from rarl_safe.risk.config import ParticleFilterConfig
 from rarl_safe.risk.estimate import ModelEstimate
 from rarl_safe.risk.tracking import realign
@@ -79,47 +88,12 @@ def _row_offsets(n: int, k: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
 def systematic_resample(weight: FloatArray, rng: np.random.Generator) -> NDArray[np.int64]:
     """(R, K) indices of the particles each row keeps, by systematic resampling (one uniform
     per row); weights must be normalised per row."""
-    rows, k = weight.shape
-    cumulative = np.add.accumulate(weight, axis=1)  # np.cumsum without its Python wrapper
-    cumulative[:, -1] = 1.0  # rounding must not leave the last slot unreachable
-    points = rng.random((rows, 1))
-    points = points + _slots(k)
-    points /= k
-    if rows > 1:  # one search over all rows: row r's cumulative weights and points shifted by r
-        offset = _float_offsets(rows)
-        points += offset
-        cumulative += offset
-    flat = np.searchsorted(cumulative.ravel(), points.ravel(), side="right")
-    local = flat.reshape(rows, k)
-    if rows > 1:  # (a single row's shift is 0: adding it changes nothing)
-        local -= _row_offsets(rows, k)[1]
-    np.maximum(local, 0, out=local)
-    return np.asarray(np.minimum(local, k - 1, out=local), dtype=np.int64)
-
-
-_SLOTS: dict[int, FloatArray] = {}
-_FLOAT_OFFSETS: dict[int, FloatArray] = {}
-
-
-def _slots(k: int) -> FloatArray:
-    """(1, K) ``arange(k)`` as floats (cached)."""
-    got = _SLOTS.get(k)
-    if got is None:
-        got = np.arange(k, dtype=float)[None, :]
-        _SLOTS[k] = got
-    return got
-
-
-def _float_offsets(rows: int) -> FloatArray:
-    """(R, 1) ``arange(rows)`` as floats (cached; read-only)."""
-    got = _FLOAT_OFFSETS.get(rows)
-    if got is None:
-        if len(_FLOAT_OFFSETS) > 256:
-            _FLOAT_OFFSETS.clear()
-        got = np.arange(rows, dtype=float).reshape(rows, 1)
-        got.flags.writeable = False
-        _FLOAT_OFFSETS[rows] = got
-    return got
+    weight = np.ascontiguousarray(weight, dtype=float)
+    if weight.ndim != 2 or weight.shape[1] < 1:
+        raise ValueError(f"weight must be (rows, K >= 1), got shape {weight.shape}")
+    rows = weight.shape[0]
+    uniform = np.asarray(rng.random(rows), dtype=float)  # one per row
+    return systematic_indices(weight, uniform)
 
 
 class ParticleFilter:
@@ -155,7 +129,8 @@ class ParticleFilter:
         self._ess_threshold = cfg.ess_fraction * k
         self._slot_uniform = self._uniform_slot(k)
         self._ess_uniform = self._uniform_ess(k)
-        self._scratch_rows: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._noise_buffer: FloatArray | None = None
+        self._shifted_buffers: tuple[FloatArray, FloatArray] | None = None
 
     def _draw_prior(self, rows: int) -> FloatArray:
         z = self.prior_logit + self.prior_logit_std * self.rng.standard_normal(
@@ -173,14 +148,22 @@ class ParticleFilter:
         weight[fresh] = 1.0 / k
         self.ids, self.logit, self.weight = tuple(ids), logit, weight
 
-    def _scratch(self, n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Work arrays, reused while N is unchanged (never part of the state): two (N, K) and
-        one (2, N, K)."""
-        got = self._scratch_rows
-        if got is None or got[0].shape[0] != n:
-            k = self.cfg.n_particles
-            got = (np.empty((n, k)), np.empty((n, k)), np.empty((2, n, k)))
-            self._scratch_rows = got
+    def _noise(self, n: int) -> FloatArray:
+        """The (N, K) buffer of the step's normal draws, reused while N is unchanged (never
+        part of the state)."""
+        got = self._noise_buffer
+        if got is None or got.shape[0] != n:
+            got = np.empty((n, self.cfg.n_particles))
+            self._noise_buffer = got
+        return got
+
+    def _scratch_shifted(self, n: int) -> tuple[FloatArray, FloatArray]:
+        """(N, K) ``z + log lambda`` and (N,) clipped ``log lambda`` buffers, reused while N
+        is unchanged (never part of the state)."""
+        got = self._shifted_buffers
+        if got is None or got[1].shape[0] != n:
+            got = (np.empty((n, self.cfg.n_particles)), np.empty(n))
+            self._shifted_buffers = got
         return got
 
     def update(self, ids: Sequence[str], log_lr: FloatArray,
@@ -193,69 +176,48 @@ class ParticleFilter:
         if ids is not self.ids and tuple(ids) != self.ids:
             self._realign(ids)
         n, k = self.logit.shape
-        noise, work, pair = self._scratch(n)
+        noise = self._noise(n)
         self.rng.standard_normal(out=noise)  # the same draws as standard_normal((n, k))
-        bound = cfg.logit_bound
-        z = np.multiply(self.logit, self._keep)
-        z += self._pull
-        noise *= cfg.walk_std
-        z += noise
-        np.minimum(np.maximum(z, -bound, out=z), bound, out=z)
-        lr_bound = cfg.log_likelihood_ratio_bound
-        lr_flat = np.maximum(np.asarray(log_lr, dtype=float), -lr_bound)
-        np.minimum(lr_flat, lr_bound, out=lr_flat)
-        lr = lr_flat[:, None]
         inv_k = 1.0 / k
-        if (self.evidence_weight == 0.0 and math.isfinite(float(lr_flat.sum()))
+        log_lr = np.asarray(log_lr, dtype=float)
+        # the kernels do not check bounds: shapes are checked here
+        if log_lr.shape != (n,):
+            raise ValueError(f"log_lr must have shape ({n},) (one per vehicle), got "
+                             f"{log_lr.shape}")
+        if out is None:
+            out = np.empty((3, n))
+        elif out.shape != (3, n):
+            raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+        z = np.empty((n, k))  # the new logits (state: a fresh array)
+        shifted, lr = self._scratch_shifted(n)
+        pf_predict(self.logit, noise, log_lr, self._keep, self._pull,
+                   cfg.walk_std, cfg.logit_bound, cfg.log_likelihood_ratio_bound, z, shifted,
+                   lr)
+        if (self.evidence_weight == 0.0 and math.isfinite(float(lr.sum()))
                 and not np.count_nonzero(self.weight != inv_k)):
             # alpha = 0 with uniform weights: the weights stay exactly 1/k (log, max, exp and
             # normalisation give 1/k back), so only the summary is computed
             w = self.weight
-            estimate = uniform_summary(z + lr, w, self._slot_uniform)
-            if out is not None:
-                out[0], out[1], out[2] = estimate.mean, estimate.variance, estimate.upper_quantile
-                estimate = ModelEstimate(mean=out[0], variance=out[1], upper_quantile=out[2])
+            uniform = uniform_summary(shifted, w, self._slot_uniform)
+            out[0], out[1], out[2] = uniform.mean, uniform.variance, uniform.upper_quantile
             self.ess = np.full(n, self._ess_uniform)
+            self.resampled = self.ess < self._ess_threshold
+            count = int(np.count_nonzero(self.resampled))
         else:
-            weight = self.weight
-            # zero or NaN weights: the slow path
-            if not float(np.minimum.reduce(weight, axis=None, initial=1.0)) > 0.0:
-                lost = ~(weight > 0.0).any(axis=1)
-                if np.count_nonzero(lost):  # a row whose weights were all lost restarts uniform
-                    weight[lost] = inv_k
-            # w * P(x | r)^alpha (relative to p0), in linear space: the factor
-            # 1 + r (lambda - 1) lies in [3e-4, e^30] for |z| <= 8 and |log lambda| <= 30,
-            # so a normalised row cannot underflow (its largest weight is >= 3e-4 / K) and
-            # no log / exp round trip is needed (it would only change the rounding)
-            # r = sigmoid(z) of each particle and the reported sigmoid(z + log lambda), as
-            # _sigmoid_inplace, in one pass over both
-            shifted = z + lr
-            order = shifted.argsort(axis=1)  # sigmoid is monotone: sort the logits
-            np.negative(z, out=pair[0])
-            np.negative(shifted, out=pair[1])
-            np.exp(pair, out=pair)
-            pair += 1.0
-            np.divide(1.0, pair, out=pair)
-            factor = pair[0]
-            factor *= np.expm1(lr)
-            factor += 1.0
-            if self.evidence_weight != 1.0:  # x ** 1 == x: skipped
-                np.power(factor, self.evidence_weight, out=factor)
-            w = np.multiply(weight, factor)
-            w /= np.add.reduce(w, axis=1, keepdims=True)
-            estimate = _summary_sorted(order, pair[1], w, self.quantile, work, out)
-            np.multiply(w, w, out=work)
-            self.ess = np.divide(1.0, np.add.reduce(work, axis=1))
+            # numpy's argsort (sigmoid is monotone: sort the logits): tied logits, common at
+            # the clip bound, keep numpy's order, so the quantile's cumulative sum is the same
+            order = shifted.argsort(axis=1)
+            w = np.empty((n, k))
+            self.ess = np.empty(n)
+            self.resampled = np.empty(n, dtype=bool)
+            count = pf_weigh(self.weight, z, shifted, lr, order, self.evidence_weight,
+                             self.quantile, self._ess_threshold, w, out, self.ess,
+                             self.resampled)
         self.logit, self.weight = z, w
-        self.resampled = self.ess < self._ess_threshold
-        rows = self.resampled.nonzero()[0]  # np.flatnonzero without its Python wrappers
-        if rows.size:
-            keep = systematic_resample(w[rows], self.rng)
-            # flat index into z (often a single row: a scalar shift)
-            keep += int(rows[0]) * k if rows.size == 1 else _row_offsets(n, k)[1][rows]
-            self.logit[rows] = z.take(keep)
-            self.weight[rows] = inv_k
-        return estimate
+        if count:
+            rows = self.resampled.nonzero()[0]
+            pf_resample(z, w, rows, self.rng.random(count))  # one uniform per row
+        return ModelEstimate(mean=out[0], variance=out[1], upper_quantile=out[2])
 
     def _uniform_slot(self, k: int) -> int:
         """The sorted slot of the upper quantile under uniform weights (as in

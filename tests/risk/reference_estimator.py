@@ -1,0 +1,239 @@
+"""The numpy implementation of the estimator's step after the features, as it was before the
+compiled kernels (``rarl_safe/risk/_kernels_estimator.py``): the reference the kernels are
+tested against (``tests/risk/test_kernels_estimator.py``). Test code only.
+
+:func:`reference_update` runs ``RiskEstimator._update`` this way on an estimator's own state
+(its particle filter, Kalman filter and random generator), so two estimators built alike can
+be stepped side by side, one through the kernels and one through this.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rarl_safe.risk.calibration import PROB_FLOOR
+from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
+from rarl_safe.risk.estimator import RiskEstimator
+from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF, MemberMaps
+from rarl_safe.risk.kalman import KalmanRisk
+from rarl_safe.risk.particle import ParticleFilter, uniform_summary
+
+FloatArray = NDArray[np.float64]
+
+
+def reference_systematic_resample(weight: FloatArray,
+                                  rng: np.random.Generator) -> NDArray[np.int64]:
+    """(R, K) kept indices: one flat ``searchsorted`` over the rows shifted by their number."""
+    rows, k = weight.shape
+    cumulative = np.add.accumulate(weight, axis=1)
+    cumulative[:, -1] = 1.0
+    points = rng.random((rows, 1))
+    points = points + np.arange(k, dtype=float)[None, :]
+    points /= k
+    if rows > 1:
+        offset = np.arange(rows, dtype=float).reshape(rows, 1)
+        points += offset
+        cumulative += offset
+    flat = np.searchsorted(cumulative.ravel(), points.ravel(), side="right")
+    local = flat.reshape(rows, k)
+    if rows > 1:
+        local -= np.arange(rows)[:, None] * k
+    np.maximum(local, 0, out=local)
+    return np.asarray(np.minimum(local, k - 1, out=local), dtype=np.int64)
+
+
+def _summary_sorted(order: NDArray[np.int64], risk: FloatArray, weight: FloatArray,
+                    quantile: float, out: FloatArray) -> None:
+    n, k = risk.shape
+    weighted = np.multiply(weight, risk)
+    mean = np.add.reduce(weighted, axis=1, out=out[0])
+    weighted *= risk
+    var = np.add.reduce(weighted, axis=1, out=out[1])
+    var -= mean * mean
+    np.maximum(var, 0.0, out=var)
+    rows = np.arange(n)
+    order += rows[:, None] * k
+    cumulative = weight.take(order)
+    np.add.accumulate(cumulative, axis=1, out=cumulative)
+    slot = np.add.reduce(cumulative < quantile, axis=1)
+    np.minimum(slot, k - 1, out=slot)
+    risk.take(order[rows, slot], out=out[2])
+
+
+def reference_particle_update(pf: ParticleFilter, ids: Sequence[str], log_lr: FloatArray,
+                              out: FloatArray) -> None:
+    """``ParticleFilter.update`` in numpy, on ``pf``'s state and generator."""
+    cfg = pf.cfg
+    if ids is not pf.ids and tuple(ids) != pf.ids:
+        pf._realign(ids)
+    n, k = pf.logit.shape
+    noise = pf.rng.standard_normal((n, k))
+    bound = cfg.logit_bound
+    z = np.multiply(pf.logit, pf._keep)
+    z += pf._pull
+    noise *= cfg.walk_std
+    z += noise
+    np.minimum(np.maximum(z, -bound, out=z), bound, out=z)
+    lr_bound = cfg.log_likelihood_ratio_bound
+    lr_flat = np.maximum(np.asarray(log_lr, dtype=float), -lr_bound)
+    np.minimum(lr_flat, lr_bound, out=lr_flat)
+    lr = lr_flat[:, None]
+    inv_k = 1.0 / k
+    if (pf.evidence_weight == 0.0 and math.isfinite(float(lr_flat.sum()))
+            and not np.count_nonzero(pf.weight != inv_k)):
+        w = pf.weight
+        est = uniform_summary(z + lr, w, pf._slot_uniform)
+        out[0], out[1], out[2] = est.mean, est.variance, est.upper_quantile
+        pf.ess = np.full(n, pf._ess_uniform)
+    else:
+        weight = pf.weight
+        if not float(np.minimum.reduce(weight, axis=None, initial=1.0)) > 0.0:
+            lost = ~(weight > 0.0).any(axis=1)
+            if np.count_nonzero(lost):
+                weight[lost] = inv_k
+        shifted = z + lr
+        order = shifted.argsort(axis=1)
+        pair = np.empty((2, n, k))
+        np.negative(z, out=pair[0])
+        np.negative(shifted, out=pair[1])
+        np.exp(pair, out=pair)
+        pair += 1.0
+        np.divide(1.0, pair, out=pair)
+        factor = pair[0]
+        factor *= np.expm1(lr)
+        factor += 1.0
+        if pf.evidence_weight != 1.0:
+            np.power(factor, pf.evidence_weight, out=factor)
+        w = np.multiply(weight, factor)
+        w /= np.add.reduce(w, axis=1, keepdims=True)
+        _summary_sorted(order, pair[1], w, pf.quantile, out)
+        pf.ess = np.divide(1.0, np.add.reduce(w * w, axis=1))
+    pf.logit, pf.weight = z, w
+    pf.resampled = pf.ess < pf._ess_threshold
+    rows = pf.resampled.nonzero()[0]
+    if rows.size:
+        keep = reference_systematic_resample(w[rows], pf.rng)
+        keep += (rows * k)[:, None]
+        pf.logit[rows] = z.take(keep)
+        pf.weight[rows] = inv_k
+
+
+def reference_kalman_update(kf: KalmanRisk, ids: Sequence[str], measurement: FloatArray,
+                            out: FloatArray) -> None:
+    """``KalmanRisk.update_projected`` in numpy."""
+    risk, var = kf.state(ids)
+    prior = kf.base_rate - risk
+    prior *= kf.cfg.mean_reversion
+    prior += risk
+    prior_var = var + kf.cfg.process_var
+    post_var = np.divide(1.0, prior_var)
+    post_var += kf.information
+    np.divide(1.0, post_var, out=post_var)
+    post = prior * kf.information
+    np.subtract(measurement, post, out=post)
+    post *= post_var
+    post += prior
+    np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
+    kf.ids, kf.risk, kf.var = tuple(ids), post, post_var
+    out[0], out[1] = post, post_var
+    upper = np.sqrt(post_var, out=out[2])
+    upper *= kf.z_quantile
+    upper += post
+    np.minimum(np.maximum(upper, 0.0, out=upper), 1.0, out=upper)
+
+
+def reference_logistic(projected: FloatArray, design: FloatArray, z_quantile: float,
+                       out: FloatArray) -> None:
+    """``fused.logistic_member`` in numpy."""
+    logit = projected[:, LOGISTIC]
+    quad = projected[:, 3:] * design
+    var = np.add.reduce(quad, axis=1)
+    np.maximum(var, 0.0, out=var)
+    both = out[::2]
+    both[0] = logit
+    np.sqrt(var, out=both[1])
+    both[1] *= z_quantile
+    both[1] += logit
+    both *= 0.5
+    np.tanh(both, out=both)
+    both += 1.0
+    both *= 0.5
+    mean, upper = both[0], both[1]
+    spread = np.subtract(1.0, mean, out=out[1])
+    spread *= mean
+    spread *= spread
+    spread *= var
+    np.maximum(upper, mean, out=upper)
+
+
+def reference_calibrate_and_combine(maps: MemberMaps, stacked: FloatArray,
+                                    weights: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``MemberMaps.calibrate_and_combine`` in numpy: ``stacked`` calibrated in place; returns
+    the clipped ensemble (mean, upper quantile) as (2, N) and its variance."""
+    if maps.mapped:
+        block = maps._mapped_index
+        raw = stacked[block, ::2]
+        q = np.maximum(raw, PROB_FLOOR)
+        np.minimum(q, 1.0 - PROB_FLOOR, out=q)
+        mapped = np.log(q)
+        mapped -= np.log1p(-q)
+        mapped *= maps._scale_flat[:, None, None]
+        mapped += maps._bias_flat[:, None, None]
+        mapped *= 0.5
+        np.tanh(mapped, out=mapped)
+        mapped += 1.0
+        mapped *= 0.5
+        mean, q_mean = mapped[:, 0], q[:, 0]
+        slope = maps._scale_flat[:, None] * mean
+        slope *= 1.0 - mean
+        denominator = 1.0 - q_mean
+        denominator *= q_mean
+        slope /= denominator
+        slope *= slope
+        slope *= stacked[block, 1]
+        np.minimum(slope, mean * (1.0 - mean), out=slope)
+        stacked[block, ::2] = mapped
+        stacked[block, 1] = slope
+    second = stacked[:, 0] * stacked[:, 0]
+    second += stacked[:, 1]
+    second *= weights[:, None]
+    ends = stacked[:, ::2] * weights[:, None, None]
+    total = ends[0] + ends[1]
+    total += ends[2]
+    np.maximum(total, 0.0, out=total)
+    np.minimum(total, 1.0, out=total)
+    var = second[0] + second[1]
+    var += second[2]
+    var -= total[0] * total[0]
+    np.maximum(var, 0.0, out=var)
+    np.minimum(var, total[0] * (1.0 - total[0]), out=var)
+    return total, var
+
+
+def reference_update(est: RiskEstimator, ids: tuple[str, ...], raw: FloatArray) -> RiskEstimate:
+    """``RiskEstimator._update`` in numpy, on ``est``'s state."""
+    projection = est._projection
+    design = np.empty((raw.shape[0], raw.shape[1] + 1))
+    design[:, 0] = 1.0
+    z = design[:, 1:]
+    np.subtract(raw, projection.mean, out=z)
+    z /= projection.std
+    projected = est._projection.apply(design)
+    run = est._run
+    stacked = np.zeros((3, 3, len(ids)))
+    if run[0]:
+        reference_particle_update(est.particle, ids, projected[:, PF], stacked[0])
+    if run[1]:
+        reference_kalman_update(est.kalman, ids, projected[:, KALMAN], stacked[1])
+    if run[2]:
+        reference_logistic(projected, design, est._z_quantile, stacked[2])
+    total, var = reference_calibrate_and_combine(est._maps, stacked, est._weights)
+    members = {MODEL_NAMES[k]: ModelEstimate(mean=stacked[k, 0], variance=stacked[k, 1],
+                                             upper_quantile=stacked[k, 2])
+               for k in range(3) if run[k]}
+    return RiskEstimate(ids=ids, mean=total[0], variance=var, upper_quantile=total[1],
+                        members=members, shield_statistic=est.cfg.ensemble.shield_statistic)
