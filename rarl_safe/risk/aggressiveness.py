@@ -21,14 +21,19 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_features import (
+    EMERGENCY_DECEL_MPS2,
+    idm_log_posterior_kernel,
+    idm_predict_kernel,
+    previous_state_kernel,
+)
 from rarl_safe.risk.config import AggressivenessConfig
 from rarl_safe.risk.tracking import realign
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-#: Harder braking than this is never predicted [m/s^2] (SUMO's default emergencyDecel).
-EMERGENCY_DECEL_MPS2 = 9.0
+__all__ = ["EMERGENCY_DECEL_MPS2", "AggressivenessTracker"]
 
 
 def _normalised(values: FloatArray) -> FloatArray:
@@ -49,11 +54,11 @@ class AggressivenessTracker:
         self.grid_score = 0.5 * (_normalised(self.grid_max_accel_mps2)
                                  + 1.0 - _normalised(self.grid_headway_s))
         size = self.grid_score.size
-        # per-grid constants of the IDM prediction, (1, G) rows
-        self._desired_speed_row = self.grid_desired_speed_mps[None, :]
-        self._headway_row = self.grid_headway_s[None, :]
-        self._max_accel_row = self.grid_max_accel_mps2[None, :]
-        self._brake_denominator = 2.0 * np.sqrt(self._max_accel_row * cfg.comfortable_decel_mps2)
+        # (4, G) the kernels' grid: desired speed, headway, maximum acceleration and the
+        # IDM's brake denominator 2 sqrt(a_max b)
+        self._idm_grid = np.stack([
+            self.grid_desired_speed_mps, self.grid_headway_s, self.grid_max_accel_mps2,
+            2.0 * np.sqrt(self.grid_max_accel_mps2 * cfg.comfortable_decel_mps2)])
         self._log_uniform = -np.log(size)
         self._prior_score = float((np.exp(np.full((1, size), self._log_uniform))
                                    @ self.grid_score)[0])
@@ -68,22 +73,12 @@ class AggressivenessTracker:
     def predicted_accel_mps2(self, speed_mps: FloatArray, closing_mps: FloatArray,
                              gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
         """(H, G) IDM acceleration of H vehicles under each of the G grid parameters."""
-        v = speed_mps[:, None]
-        ratio = v / self._desired_speed_row
-        ratio *= ratio
-        ratio *= ratio  # (v / v0)^4 by two squarings: a fraction of the cost of a power
-        free = np.subtract(1.0, ratio, out=ratio)
-        # the IDM's interaction term, in place (the same operations in the same order)
-        term = v * self._headway_row
-        term += (v * closing_mps[:, None]) / self._brake_denominator
-        np.maximum(0.0, term, out=term)
-        term += self.cfg.standstill_gap_m  # desired gap
-        term /= np.maximum(gap_m, 0.1)[:, None]
-        term *= term
-        term *= has_leader[:, None]  # x * 0 = 0 exactly: no leader, no interaction
-        free -= term
-        free *= self._max_accel_row
-        return np.maximum(free, -EMERGENCY_DECEL_MPS2, out=free)
+        out = np.empty((len(speed_mps), self.grid_score.size))
+        idm_predict_kernel(np.asarray(speed_mps, dtype=float),
+                           np.asarray(closing_mps, dtype=float), np.asarray(gap_m, dtype=float),
+                           np.asarray(has_leader, dtype=bool), self._idm_grid,
+                           self.cfg.standstill_gap_m, out)
+        return out
 
     def update(self, ids: Sequence[str], speed_mps: FloatArray, accel_mps2: FloatArray,
                closing_mps: FloatArray, gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
@@ -111,10 +106,13 @@ class AggressivenessTracker:
                     self._prev_has_leader[kept_old], accel_mps2[kept_new])
         self.ids = ids
         self.log_posterior = log_post
-        has = np.array(has_leader, dtype=bool)
-        self._prev_speed_mps = np.array(speed_mps, dtype=float)
-        self._prev_closing_mps = np.where(has, closing_mps, 0.0)
-        self._prev_gap_m = np.where(has, gap_m, 1.0)
+        prev = np.empty((3, len(ids)))  # speed, closing speed (0) and gap (1 m) without leader
+        has = np.empty(len(ids), dtype=np.bool_)
+        previous_state_kernel(np.asarray(speed_mps, dtype=float),
+                              np.asarray(closing_mps, dtype=float),
+                              np.asarray(gap_m, dtype=float), np.asarray(has_leader, dtype=bool),
+                              prev, has)
+        self._prev_speed_mps, self._prev_closing_mps, self._prev_gap_m = prev
         self._prev_has_leader = has
         return score
 
@@ -124,18 +122,17 @@ class AggressivenessTracker:
         """(H, G) normalised log-posterior after one observed acceleration per vehicle, and
         the (H,) scores under it (:meth:`scores`, from the same exponentials: the posterior is
         ``exp(u) / sum exp(u)`` of the max-shifted log-posterior ``u``)."""
-        pred = self.predicted_accel_mps2(speed_mps, closing_mps, gap_m, has_leader)
-        resid = np.subtract(accel_mps2[:, None], pred, out=pred)
-        resid /= self.cfg.accel_noise_mps2
-        resid *= resid
-        resid *= 0.5
-        updated = (1.0 - self.cfg.forgetting) * log_prior
-        updated -= resid
-        updated -= np.maximum.reduce(updated, axis=1, keepdims=True)
-        unnormalised = np.exp(updated)
-        total = np.add.reduce(unnormalised, axis=1)
-        updated -= np.log(total)[:, None]
-        score = unnormalised @ self.grid_score
+        # everything but the score's matrix-vector product in one compiled loop (its exp and
+        # log are the C library's, as numpy's are on this machine: tests/risk compare the two)
+        updated = np.empty(log_prior.shape)
+        unnormalised = np.empty(log_prior.shape)
+        total = np.empty(log_prior.shape[0])
+        cfg = self.cfg
+        idm_log_posterior_kernel(log_prior, speed_mps, closing_mps, gap_m, has_leader,
+                                 accel_mps2, self._idm_grid, cfg.standstill_gap_m,
+                                 cfg.accel_noise_mps2, cfg.forgetting, updated, unnormalised,
+                                 total)
+        score = unnormalised @ self.grid_score  # BLAS's summation order, as recorded
         score /= total
         return updated, score
 

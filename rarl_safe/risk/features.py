@@ -3,13 +3,13 @@
 Every feature is finite and bounded: a vehicle without a leader, with an opening gap or at
 standstill gets the benign end of each range (no risk), never inf or NaN.
 
-Speed: at the scene sizes of a rollout (tens of vehicles) the cost is the number of numpy
-calls, so the per-relation features are computed on one stacked (M, 4) array (the minimum
-features negated, so that one ``maximum.at`` reduces all four), per-config constants are
-computed once, and the neighbourhood features share one distance matrix. Above
-:data:`DENSE_MAX` vehicles the neighbours come from a sorted grid (``neighbours.py``,
-O(N log N)) instead of the dense (N, N) matrices. ``tests/risk/test_fast_path.py`` checks the
-result against the previous implementation.
+Speed: at the scene sizes of a rollout (tens of vehicles) numpy's cost was the number of
+calls, so the per-relation features, the closest vehicle leaders, the IDM posterior update and
+the dense neighbourhood run as compiled loops (``_kernels_features.py``; the numpy
+implementation is kept in ``tests/risk/reference_features.py`` and the kernels are tested
+equal to it, bit for bit). Above :data:`DENSE_MAX` vehicles the neighbours come from a sorted
+grid (``neighbours.py``, O(N log N)) instead of the dense (N, N) matrices.
+``tests/risk/test_fast_path.py`` checks the result against recorded outputs.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_features import relation_kernel
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig, FeatureConfig
 from rarl_safe.risk.neighbours import DENSE_MAX, dense_neighbourhood, sparse_neighbourhood
@@ -24,7 +25,6 @@ from rarl_safe.risk.scene import CheckedScene, RiskScene, check_scene
 from rarl_safe.shield.config import ShieldConfig
 
 FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 
 FEATURE_NAMES: tuple[str, ...] = (
@@ -38,16 +38,19 @@ FEATURE_NAMES: tuple[str, ...] = (
     "neighbour_aggressiveness",
 )
 N_FEATURES = len(FEATURE_NAMES)
-_LEAD_COLUMNS = np.array([0, 1, 2, 5])
-"""Columns of inverse TTC, headway, DRAC and barrier in :data:`FEATURE_NAMES`."""
-_LEAD_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
-"""Headway and barrier are minima: reduced as maxima of their negatives."""
 
 __all__ = ["DENSE_MAX", "FEATURE_NAMES", "N_FEATURES", "FeatureExtractor", "LeaderConstants"]
 
 
 class LeaderConstants:
-    """Per-config constants of the per-relation features (computed once)."""
+    """Per-config constants of the per-relation features (computed once).
+
+    Per relation with closing speed ``dv = v_f - v_l`` (0 for an obstacle's speed) and gap
+    ``g`` (floored at ``min_gap_m``): ``1/TTC = max(dv, 0) / g``, ``THW = g / v_f`` (the cap at
+    standstill), ``DRAC = max(dv, 0)^2 / (2 g)``, ``h = barrier_m(g, v_f, v_l, r_ref)`` (the
+    shield's barrier, with its risk-scheduled constants evaluated here once). A vehicle takes
+    the maximum inverse TTC and DRAC and the minimum headway and barrier over its relations.
+    """
 
     def __init__(self, cfg: FeatureConfig, shield_cfg: ShieldConfig) -> None:
         r_ref = cfg.barrier_reference_risk
@@ -61,73 +64,8 @@ class LeaderConstants:
         self.initial = np.array([0.0, -hw_cap, 0.0, -b_cap])
         self.upper = np.array([cfg.inverse_ttc_cap_per_s, inf, cfg.drac_cap_mps2, b_cap])
         self.lower = np.array([-inf, -hw_cap, -inf, -b_cap])
-
-
-def relation_speeds(scene: CheckedScene, pairs: IntArray) -> FloatArray:
-    """(2, M) the follower's and the leader's speed of each relation, in one gather (a leader
-    -1 reads the trailing 0 of ``speed_ext``: a standing obstacle)."""
-    return np.asarray(scene.speed_ext.take(pairs.T))
-
-
-def leader_features(scene: CheckedScene, cfg: FeatureConfig, consts: LeaderConstants,
-                    diff: FloatArray, speeds: FloatArray | None = None) -> FloatArray:
-    """(N, 4): inverse TTC, time headway, DRAC and barrier, worst over each vehicle's leaders.
-
-    Per relation with closing speed ``dv = v_f - v_l`` (``diff``, 0 for an obstacle's speed)
-    and gap ``g`` (floored at ``min_gap_m``): ``1/TTC = max(dv, 0) / g``, ``THW = g / v_f``,
-    ``DRAC = max(dv, 0)^2 / (2 g)``, ``h = barrier_m(g, v_f, v_l, r_ref)`` (the shield's
-    barrier, with its risk-scheduled constants evaluated once). A vehicle takes the maximum
-    inverse TTC and DRAC and the minimum headway and barrier over its relations. ``speeds``:
-    (2, M) the follower's and the leader's speed per relation, when the caller has them.
-    """
-    pairs, gap = scene.pairs, scene.gap_m
-    if not cfg.include_virtual_obstacles:
-        keep = pairs[:, 1] >= 0
-        pairs, gap, diff = pairs[keep], gap[keep], diff[keep]
-        speeds = None if speeds is None else speeds[:, keep]
-    out = np.empty((scene.n, 4))
-    out[:] = consts.initial
-    m = pairs.shape[0]
-    if m:
-        follower = pairs[:, 0]
-        if speeds is None:
-            speeds = relation_speeds(scene, pairs)
-        v_f = speeds[0]
-        rel = np.empty((m, 4))
-        closing = np.maximum(diff, 0.0)  # an opening gap is no collision course: 0, not < 0
-        floored = np.maximum(gap, cfg.min_gap_m)
-        np.divide(closing, floored, out=rel[:, 0])
-        np.divide(closing * closing, 2.0 * floored, out=rel[:, 2])
-        rel[:, 1] = -cfg.time_headway_cap_s  # at standstill: the cap
-        np.divide(-gap, v_f, out=rel[:, 1], where=v_f > 0.0)
-        squares = speeds * speeds  # v_f^2 / (2 b) - v_l^2 / (2 b_leader), both rows at once
-        squares /= consts.two_brakes
-        braking = squares[0] - squares[1]
-        required = (consts.standstill_gap_m + consts.response_time_s * v_f
-                    + np.maximum(braking, 0.0))
-        np.subtract(required, gap, out=rel[:, 3])  # -barrier
-        np.minimum(rel, consts.upper, out=rel)
-        np.maximum(rel, consts.lower, out=rel)
-        np.maximum.at(out, follower, rel)
-    out *= _LEAD_SIGN
-    return out
-
-
-def closest_vehicle_leader(scene: CheckedScene, diff: FloatArray,
-                           ) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """Per vehicle: gap [m] and closing speed [m/s] to its closest vehicle leader, and whether
-    it has one (stationary obstacles are not what a human's car-following reacts to)."""
-    pairs = scene.pairs
-    veh = pairs[:, 1] >= 0
-    follower, g, d = pairs[veh, 0], scene.gap_m[veh], diff[veh]
-    gap = np.empty(scene.n)
-    gap.fill(np.inf)
-    np.minimum.at(gap, follower, g)
-    has = gap < np.inf
-    closing = np.zeros(scene.n)
-    closest = g == gap[follower]
-    closing[follower[closest]] = d[closest]
-    return np.where(has, gap, 0.0), closing, has
+        """Start and clip bounds of the per-relation (inverse TTC, -headway, DRAC, -barrier):
+        headway and barrier are minima, reduced as maxima of their negatives."""
 
 
 class FeatureExtractor:
@@ -159,20 +97,20 @@ class FeatureExtractor:
         """
         checked = scene if isinstance(scene, CheckedScene) else check_scene(scene)
         n = checked.n
-        pairs = checked.pairs
-        speeds = relation_speeds(checked, pairs)
-        diff = speeds[0] - speeds[1]
         out = np.empty((n, N_FEATURES))
-        out[:, _LEAD_COLUMNS] = leader_features(checked, self.cfg, self.leader_constants, diff,
-                                                speeds)
-        gap, closing, has_leader = closest_vehicle_leader(checked, diff)
+        gap, closing, has_leader = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
+        c, cfg = self.leader_constants, self.cfg
+        relation_kernel(checked.pairs, checked.gap_m, checked.speed_mps,
+                        cfg.include_virtual_obstacles, cfg.min_gap_m, c.standstill_gap_m,
+                        c.response_time_s, c.two_brake, c.two_leader_brake, c.initial, c.upper,
+                        c.lower, out, gap, closing, has_leader)
         human_idx, human_ids = self._human_rows(checked)
         score = np.zeros(n)
         score[human_idx] = self.tracker.update(
             human_ids, checked.speed_mps.take(human_idx), checked.accel_mps2.take(human_idx),
             closing.take(human_idx), gap.take(human_idx), has_leader.take(human_idx))
         if n <= DENSE_MAX:
-            dense_neighbourhood(checked, self.cfg, score, out)
+            dense_neighbourhood(checked, cfg, score, out)
         else:
-            sparse_neighbourhood(checked, self.cfg, score, out)
+            sparse_neighbourhood(checked, cfg, score, out)
         return out

@@ -7,7 +7,6 @@ properties so that a dataclass with plain (mutable) fields of the same names sat
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -15,6 +14,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rarl_safe.risk._kernels_features import scene_values_ok
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -127,24 +128,13 @@ def _shaped(name: str, values: NDArray[Any], shape: tuple[int, ...]) -> None:
         raise ValueError(f"scene.{name} must have shape {shape}, got {values.shape}")
 
 
-def _all_finite(*arrays: NDArray[Any]) -> bool:
-    """Cheap pre-check: a finite total means every entry is finite (an overflowing total only
-    sends the caller to the element-wise check)."""
-    total = 0.0
-    for a in arrays:  # a loop, not a generator: this runs every step
-        total += float(np.add.reduce(a, axis=None))
-    return math.isfinite(total)
-
-
-def _non_negative_and_finite(values: FloatArray) -> bool:
-    """Cheap pre-check of a non-empty array: its minimum >= 0 and its total finite (NaN fails
-    both comparisons)."""
-    return (float(np.minimum.reduce(values, axis=None)) >= 0.0
-            and math.isfinite(float(np.add.reduce(values, axis=None))))
-
-
 def check_scene(scene: RiskScene) -> CheckedScene:
-    """Validate a scene; ``ValueError`` names the field and the first bad index."""
+    """Validate a scene; ``ValueError`` names the field and the first bad index.
+
+    The values of a valid scene are checked by one compiled loop
+    (``_kernels_features.scene_values_ok``); only when it finds a problem (or a shape or
+    dtype is wrong) do the field-by-field checks run, in their fixed order, to name it.
+    """
     ids = tuple(map(str, scene.ids))
     n = len(ids)
     if len(set(ids)) != n:
@@ -153,6 +143,37 @@ def check_scene(scene: RiskScene) -> CheckedScene:
             if vid in seen:
                 raise ValueError(f"scene.ids[{i}] = '{vid}' repeats scene.ids[{seen[vid]}]")
             seen[vid] = i
+    # C order: the kernels are compiled for contiguous arrays (a strided view, as SUMO's
+    # speeds are, is copied, which costs less than a second compiled version)
+    speed = np.asarray(scene.speed_mps, dtype=float, order="C")
+    accel = np.asarray(scene.accel_mps2, dtype=float, order="C")
+    lane = np.asarray(scene.lane_index)
+    xy = np.asarray(scene.xy_m, dtype=float, order="C")
+    controlled = np.asarray(scene.controlled)
+    pairs = np.asarray(scene.pairs)
+    if pairs.size == 0:
+        pairs = pairs.reshape(0, 2)
+    gap = np.asarray(scene.gap_m, dtype=float, order="C")
+    if pairs.size == 0:
+        gap = gap.reshape(-1)
+    # dtype.kind "iu": signed or unsigned integers (np.issubdtype costs microseconds a call)
+    if (speed.shape == accel.shape == lane.shape == controlled.shape == (n,)
+            and xy.shape == (n, 2) and (lane.dtype.kind in "iu" or not lane.size)
+            and pairs.ndim == 2 and pairs.shape[1] == 2
+            and (pairs.dtype.kind in "iu" or not pairs.size) and gap.shape == pairs.shape[:1]):
+        lane = lane.astype(np.int64, order="C", copy=False)
+        pairs = pairs.astype(np.int64, order="C", copy=False)
+        if scene_values_ok(speed, accel, xy, lane, pairs, gap):
+            return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel, lane_index=lane,
+                                xy_m=xy, controlled=controlled.astype(bool, copy=False),
+                                pairs=pairs, gap_m=gap)
+    return _check_fields(scene, ids)
+
+
+def _check_fields(scene: RiskScene, ids: tuple[str, ...]) -> CheckedScene:
+    """The field-by-field checks: raise ``ValueError`` for the first problem, in a fixed
+    order (shapes and values of the vehicle fields, lanes, pairs, gaps)."""
+    n = len(ids)
     speed = np.asarray(scene.speed_mps, dtype=float)
     accel = np.asarray(scene.accel_mps2, dtype=float)
     lane = np.asarray(scene.lane_index)
@@ -162,12 +183,12 @@ def check_scene(scene: RiskScene) -> CheckedScene:
                              ("lane_index", lane, (n,)), ("xy_m", xy, (n, 2)),
                              ("controlled", controlled, (n,))):
         _shaped(name, arr, shape)
-    if n and not (_non_negative_and_finite(speed) and _all_finite(accel, xy)):
-        _finite("speed_mps", speed, ids, non_negative=True)
-        _finite("accel_mps2", accel, ids)
-        _finite("xy_m", xy, ids)
-    # dtype.kind "iu": signed or unsigned integers (np.issubdtype costs microseconds a call)
-    if lane.size and (lane.dtype.kind not in "iu" or int(np.minimum.reduce(lane)) < 0):
+    _finite("speed_mps", speed, ids, non_negative=True)
+    _finite("accel_mps2", accel, ids)
+    _finite("xy_m", xy, ids)
+    # (also unsigned lanes too large for int64)
+    if lane.size and (lane.dtype.kind not in "iu"
+                      or int(np.minimum.reduce(lane.astype(np.int64))) < 0):
         raise ValueError("scene.lane_index must hold integers >= 0")
     pairs = np.asarray(scene.pairs)
     if pairs.size == 0:
@@ -178,22 +199,15 @@ def check_scene(scene: RiskScene) -> CheckedScene:
                          f"got {pairs.dtype} {pairs.shape}")
     pairs = pairs.astype(np.int64, copy=False)
     m = pairs.shape[0]
-    if m:
-        # whole-array reductions (cheaper than per-column ones); the follower column is read
-        # only when some index is negative
-        low = int(np.minimum.reduce(pairs, axis=None))
-        if int(np.maximum.reduce(pairs, axis=None)) >= n or (low < 0 and (
-                low < -1 or int(np.minimum.reduce(pairs[:, 0])) < 0)):
-            bad = ((pairs[:, 0] < 0) | (pairs[:, 0] >= n) | (pairs[:, 1] < -1)
-                   | (pairs[:, 1] >= n))
-            k = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"scene.pairs[{k}] = {pairs[k].tolist()} is out of range for "
-                             f"{n} vehicles (leader -1 = obstacle)")
+    bad = (pairs[:, 0] < 0) | (pairs[:, 0] >= n) | (pairs[:, 1] < -1) | (pairs[:, 1] >= n)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"scene.pairs[{k}] = {pairs[k].tolist()} is out of range for "
+                         f"{n} vehicles (leader -1 = obstacle)")
     gap = np.asarray(scene.gap_m, dtype=float).reshape(-1) if m == 0 else np.asarray(
         scene.gap_m, dtype=float)
     _shaped("gap_m", gap, (m,))
-    if m and not _non_negative_and_finite(gap):
-        _finite("gap_m", gap, non_negative=True)
+    _finite("gap_m", gap, non_negative=True)
     return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel,
                         lane_index=lane.astype(np.int64, copy=False), xy_m=xy,
                         controlled=controlled.astype(bool, copy=False), pairs=pairs, gap_m=gap)
