@@ -29,8 +29,10 @@ from rarl_safe.risk.scene import CheckedScene
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-DENSE_MAX = 48
-"""Up to this many vehicles the neighbourhood loops over all (N, N) pairs."""
+DENSE_MAX = 256
+"""Up to this many vehicles the neighbourhood loops over all (N, N) pairs: compiled, that
+beats the grid at every size measured up to N = 1000 (docs/risk.md, Speed); 256 keeps the
+(N, N) matrix small and the tests' numpy reference of the dense path fast."""
 DENSITY, SPEED_VAR, OCCLUDED, AGGRESSIVE = 3, 4, 6, 7
 """Columns of the neighbourhood features in ``FEATURE_NAMES``."""
 
