@@ -104,7 +104,10 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path: Path, sig: int) -> None:
     out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "tests.experiments.sweep_driver", str(out), "0.7", "5"]
+    # each fake run sleeps 2 s: a run started just before the kill must not be able to finish
+    # while the sweep tears its workers down, even on a loaded machine (0.7 s was not enough
+    # with both CPUs busy)
+    cmd = [sys.executable, "-m", "tests.experiments.sweep_driver", str(out), "2.0", "5"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
     runs = out / "runs"
     deadline = time.monotonic() + 60
