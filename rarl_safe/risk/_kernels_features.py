@@ -15,7 +15,8 @@ compare the two bit for bit), with these rules:
   exactly at its boundary);
 * what numpy computes through BLAS matrix-vector products (the neighbour speed moments, the
   posterior score) stays in numpy in the callers: BLAS's summation order is the library's;
-* sums that numpy reduces itself follow its pairwise order (:func:`_pairwise_sum`), and
+* sums that numpy reduces itself follow its pairwise order
+  (:func:`~rarl_safe.risk._kernels_sum.pairwise_sum`), and
   ``exp``/``log`` are the C library's, which numpy calls too where it has no SIMD version of
   its own (float64 on CPUs without AVX-512, as here; with AVX-512 numpy's may differ in the
   last bit, and the equality tests would show it).
@@ -33,6 +34,8 @@ from llvmlite import ir  # type: ignore[import-untyped]
 from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from rarl_safe.risk._kernels_sum import pairwise_sum
 
 __all__ = ["EMERGENCY_DECEL_MPS2", "dense_neighbourhood_kernel", "idm_log_posterior_kernel",
            "idm_predict_kernel", "previous_state_kernel", "relation_kernel",
@@ -265,73 +268,6 @@ def idm_predict_kernel(speed: Any, closing: Any, gap: Any, has_leader: Any, grid
 
 
 @njit(cache=True)
-def _block_sum(a: Any, lo: int, n: int) -> float:
-    """numpy's pairwise summation of ``a[lo:lo + n]``, n <= 128: eight accumulators."""
-    if n < 8:
-        res = 0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = lo + 8
-    end = lo + n - n % 8
-    while i < end:
-        r0 += a[i]
-        r1 += a[i + 1]
-        r2 += a[i + 2]
-        r3 += a[i + 3]
-        r4 += a[i + 4]
-        r5 += a[i + 5]
-        r6 += a[i + 6]
-        r7 += a[i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < lo + n:
-        res += a[i]
-        i += 1
-    return res
-
-
-@njit(cache=True)
-def _pairwise_sum(a: Any, n: int) -> float:
-    """``np.add.reduce`` of the contiguous ``a[:n]`` in numpy's order: blocks of up to 128,
-    above that ``sum(first h) + sum(rest)`` with ``h = n // 2`` rounded down to a multiple of
-    8. numpy recurses; here the recursion is a loop over an explicit stack (numba's cache
-    does not load recursive functions safely)."""
-    if n <= 128:
-        return _block_sum(a, 0, n)
-    start = np.empty(64, dtype=np.int64)
-    size = np.empty(64, dtype=np.int64)
-    right = np.zeros(64, dtype=np.bool_)  # whether the frame is summing its right half
-    left = np.empty(64)  # the frame's left-half sum, once known
-    sp = 0
-    start[0], size[0] = 0, n
-    while True:
-        m = size[sp]
-        if m > 128:  # descend into the left half
-            half = m // 2
-            half -= half % 8
-            sp += 1
-            start[sp], size[sp], right[sp] = start[sp - 1], half, False
-            continue
-        val = _block_sum(a, start[sp], m)
-        while True:  # return val to the parent frames
-            sp -= 1
-            if sp < 0:
-                return val
-            if not right[sp]:
-                left[sp] = val
-                right[sp] = True
-                half = size[sp] // 2
-                half -= half % 8
-                sp += 1
-                start[sp], size[sp], right[sp] = start[sp - 1] + half, size[sp - 1] - half, False
-                break
-            val = left[sp] + val
-
-
-@njit(cache=True)
 def idm_log_posterior_kernel(log_prior: Any, speed: Any, closing: Any, gap: Any,
                              has_leader: Any, accel: Any, grid: Any, standstill_gap_m: float,
                              accel_noise_mps2: float, forgetting: float, log_post: Any,
@@ -364,7 +300,7 @@ def idm_log_posterior_kernel(log_prior: Any, speed: Any, closing: Any, gap: Any,
             row[g] = u
             # exp(u) rounds to +0 below about -745.13: skip libm's slow underflow path
             exp_row[g] = np.exp(u) if u >= -746.0 else 0.0
-        total[h] = _pairwise_sum(exp_row, n_grid)
+        total[h] = pairwise_sum(exp_row)  # the row is exactly n_grid long
         log_total = np.log(total[h])
         for g in range(n_grid):
             row[g] -= log_total
