@@ -23,8 +23,9 @@ from scenarios.sumo.junctions import (
     conflict_sines,
     junction_rows,
 )
-from scenarios.sumo.netinfo import NetInfo, _densify, first_intersection
+from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.scene import ObstacleRows
+from tests.scenarios.crossing import two_path_net
 
 WIDTH = 1.8
 LENGTH = 5.0
@@ -36,15 +37,7 @@ def _net(angle_deg: float) -> NetInfo:
     t = np.radians(angle_deg)
     u = np.array([np.cos(t), np.sin(t)])
     b = np.stack([-20.0 * u, 20.0 * u])
-    hit = first_intersection(a, b)
-    assert hit is not None
-    info = NetInfo()
-    info.path_shape = {":A_0": a, ":B_0": b}
-    info.path_from = {":A_0": "A_0", ":B_0": "B_0"}
-    info.path_to = {":A_0": "X_0", ":B_0": "Y_0"}
-    info.conflicts = {":A_0": [(":B_0", hit[0], hit[1])], ":B_0": [(":A_0", hit[1], hit[0])]}
-    _densify(info)
-    return info
+    return two_path_net(a, b)
 
 
 def _sumo() -> SimpleNamespace:

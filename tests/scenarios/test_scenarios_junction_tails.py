@@ -16,8 +16,9 @@ import pytest
 
 from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.junctions import CONFLICT_MARGIN_M, NextLinks, junction_rows
-from scenarios.sumo.netinfo import NetInfo, _densify, first_intersection
+from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.scene import ObstacleRows
+from tests.scenarios.crossing import two_path_net
 
 TRUCK_M = 12.0
 
@@ -25,15 +26,7 @@ TRUCK_M = 12.0
 def _net() -> NetInfo:
     a = np.array([[-20.0, 0.0], [20.0, 0.0]])
     b = np.array([[0.0, -35.0], [0.0, 5.0]])  # the point is 35 m along, 5 m before the end
-    hit = first_intersection(a, b)
-    assert hit is not None
-    info = NetInfo()
-    info.path_shape = {":A_0": a, ":B_0": b}
-    info.path_from = {":A_0": "A_0", ":B_0": "B_0"}
-    info.path_to = {":A_0": "X_0", ":B_0": "Y_0"}
-    info.conflicts = {":A_0": [(":B_0", hit[0], hit[1])], ":B_0": [(":A_0", hit[1], hit[0])]}
-    _densify(info)
-    return info
+    return two_path_net(a, b)
 
 
 def _rows(links: NextLinks, truck_lane: str, truck_pos: float, ego_lane: str,

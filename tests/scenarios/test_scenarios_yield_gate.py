@@ -21,7 +21,7 @@ import pytest
 
 from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.junctions import AT_POINT_M, CLEAR_MAX_M, NextLinks, junction_rows
-from scenarios.sumo.netinfo import NetInfo, _densify, first_intersection
+from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.scene import ObstacleRows
 from scenarios.sumo.yield_gate import (
     EGO_BRAKE_MPS2,
@@ -30,6 +30,7 @@ from scenarios.sumo.yield_gate import (
     capped_arrival_s,
     stop_distance_m,
 )
+from tests.scenarios.crossing import two_path_net
 
 DT = 0.1
 LANE_M = 200.0
@@ -42,16 +43,7 @@ def _net() -> NetInfo:
     """Approach ``A_0`` -> path ``:A_0`` (+x) and ``B_0`` -> ``:B_0`` (+y), crossing at 20 m."""
     a = np.array([[-20.0, 0.0], [20.0, 0.0]])
     b = np.array([[0.0, -20.0], [0.0, 20.0]])
-    hit = first_intersection(a, b)
-    assert hit is not None
-    info = NetInfo()
-    info.path_shape = {":A_0": a, ":B_0": b}
-    info.path_from = {":A_0": "A_0", ":B_0": "B_0"}
-    info.path_to = {":A_0": "X_0", ":B_0": "Y_0"}
-    info.conflicts = {":A_0": [(":B_0", hit[0], hit[1])], ":B_0": [(":A_0", hit[1], hit[0])]}
-    info.lane_speed_mps = {"A_0": 13.89, "B_0": 8.33, ":A_0": 13.89, ":B_0": 8.33}
-    _densify(info)
-    return info
+    return two_path_net(a, b, {"A_0": 13.89, "B_0": 8.33, ":A_0": 13.89, ":B_0": 8.33})
 
 
 def _sumo() -> SimpleNamespace:
