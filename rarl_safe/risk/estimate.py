@@ -56,6 +56,16 @@ class RiskEstimate:
         return self.statistic(self.shield_statistic)
 
 
+def member_buffer(out: FloatArray | None, n: int) -> FloatArray:
+    """The (3, N) array a member writes its mean, variance and upper quantile into: ``out``
+    when given (its shape checked: the compiled kernels do not check bounds), else a new one."""
+    if out is None:
+        return np.empty((3, n))
+    if out.shape != (3, n):
+        raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+    return out
+
+
 def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
             cfg: EnsembleConfig, fitted_weights: FloatArray | None = None) -> RiskEstimate:
     """Average the members with ``cfg.weights`` (or, when None, ``fitted_weights``, else

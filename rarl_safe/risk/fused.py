@@ -30,7 +30,7 @@ from rarl_safe.risk._kernels_estimator import (
 )
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.config import EnsembleConfig
-from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
+from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate, member_buffer
 from rarl_safe.risk.kalman import KalmanRisk
 from rarl_safe.risk.params import RiskParams
 
@@ -90,10 +90,7 @@ def logistic_member(projected: FloatArray, design: FloatArray, z_quantile: float
     if projected.shape != (n, 3 + width):  # the kernels do not check bounds
         raise ValueError(f"projected must have shape ({n}, {3 + width}) for a design of shape "
                          f"{design.shape}, got {projected.shape}")
-    if out is None:
-        out = np.empty((3, n))
-    elif out.shape != (3, n):
-        raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+    out = member_buffer(out, n)
     logistic_before_tanh(projected, design, LOGISTIC, z_quantile, out)
     both = out[::2]  # mean and upper quantile through one (numpy's) tanh
     np.tanh(both, out=both)

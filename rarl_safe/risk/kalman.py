@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from rarl_safe.risk._kernels_estimator import kalman_step
 from rarl_safe.risk.config import KalmanConfig
-from rarl_safe.risk.estimate import ModelEstimate, normal_quantile
+from rarl_safe.risk.estimate import ModelEstimate, member_buffer, normal_quantile
 from rarl_safe.risk.params import RiskParams
 from rarl_safe.risk.tracking import realign
 
@@ -81,10 +81,7 @@ class KalmanRisk:
         measurement = np.asarray(measurement, dtype=float)
         if measurement.shape != (n,):  # the kernel does not check bounds
             raise ValueError(f"measurement must have shape ({n},), got {measurement.shape}")
-        if out is None:
-            out = np.empty((3, n))
-        elif out.shape != (3, n):
-            raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+        out = member_buffer(out, n)
         post, post_var = np.empty(n), np.empty(n)  # the new state (the estimate's are copies)
         kalman_step(risk, var, measurement, self.base_rate,
                     self.cfg.mean_reversion, self.cfg.process_var, self.information,

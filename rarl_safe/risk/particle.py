@@ -40,7 +40,7 @@ from rarl_safe.risk._kernels_particle import (
     systematic_indices,
 )
 from rarl_safe.risk.config import ParticleFilterConfig
-from rarl_safe.risk.estimate import ModelEstimate
+from rarl_safe.risk.estimate import ModelEstimate, member_buffer
 from rarl_safe.risk.tracking import realign
 
 FloatArray = NDArray[np.float64]
@@ -184,10 +184,7 @@ class ParticleFilter:
         if log_lr.shape != (n,):
             raise ValueError(f"log_lr must have shape ({n},) (one per vehicle), got "
                              f"{log_lr.shape}")
-        if out is None:
-            out = np.empty((3, n))
-        elif out.shape != (3, n):
-            raise ValueError(f"out must have shape (3, {n}), got {out.shape}")
+        out = member_buffer(out, n)
         z = np.empty((n, k))  # the new logits (state: a fresh array)
         shifted, lr = self._scratch_shifted(n)
         pf_predict(self.logit, noise, log_lr, self._keep, self._pull,
