@@ -116,6 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rarl-safe`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # what was asked: records name it
     try:
         return int(args.handler(args))
     except (ValueError, ImportError) as err:

@@ -49,6 +49,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import shlex
     import sys
     import time
     from pathlib import Path
@@ -80,7 +81,9 @@ def _run(args: argparse.Namespace) -> int:
     try:
         summary = run_sweep(
             fields, out, options,
-            meta={"profile": profile.name, "command": " ".join(sys.argv)},
+            # the program's name, not argv[0] (a path of this machine), and the arguments
+            # main() parsed (sys.argv is the caller's when main is called with a list)
+            meta={"profile": profile.name, "command": shlex.join(["rarl-safe", *args.argv])},
         )
     except SweepInterrupted as err:
         print(f"compare: interrupted ({err}); run the same command again to resume",

@@ -39,6 +39,9 @@ def test_smoke_profile_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[
     n_runs = len(profile.spec_fields())
     assert f"{n_runs} runs trained, 0 already finished, 0 failed" in printed
     assert json.loads((out / "failures.json").read_text()) == []
+    # the command is recorded under the program's name, with the arguments main() was given
+    command = json.loads((out / "sweep.json").read_text())["command"]
+    assert command == f"rarl-safe compare --profile smoke --out {out}"
     variants = {(m, s) for m in METHODS for s in ("on", "off")}
     for name in TABLES:
         with (out / "tables" / f"{name}.csv").open() as f:
