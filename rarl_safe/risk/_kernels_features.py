@@ -1,28 +1,29 @@
-"""Compiled (numba) kernels of the feature extraction (``features.py``, ``neighbours.py``,
-``aggressiveness.py``).
+"""Compiled (numba) kernels of the feature extraction (``features.py``, ``neighbours.py``).
 
-At the scene sizes of a rollout (tens of vehicles) the numpy implementation's cost was the
-number of numpy calls (about 1.5-3 us each), not the arithmetic; these kernels do the same
-arithmetic as plain loops. They perform the numpy implementation's floating-point operations
-in the same order (``tests/risk/reference_features.py`` keeps that implementation; the tests
-compare the two bit for bit), with these rules:
+At the scene sizes of a rollout (tens of vehicles) the cost of a step was the number of calls
+(numpy's 1.5-3 us each, numba's dispatch 0.1-0.3 us per argument), not the arithmetic, so
+one call, :func:`extract_kernel`, does a whole step up to :data:`DENSE_MAX` vehicles: the
+per-relation features, each vehicle's closest vehicle leader, the humans' IDM posterior
+update (``_kernels_idm``) and the dense neighbourhood. The per-config constants travel as one
+float64 array (:func:`pack_features`, layout ``F_*``).
+
+``tests/risk/reference_features.py`` keeps the numpy implementation; the kernels perform its
+floating-point operations in the same order, except the posterior score's weighted sum (a
+plain loop: last bits) and the posterior weights below 2^-1022, taken as 0
+(``_kernels_idm``), with these rules:
 
 * numpy's ``maximum(a, b)`` is ``a >= b or isnan(a) ? a : b`` (``minimum`` alike): the
   kernels write ``b if a < b else a``, the same on ties (the sign of a zero) and for NaN;
-* the occlusion test's dot products came from BLAS's matrix product, which computes
-  ``u0 v0 + u1 v1`` as ``fma(u1, v1, u0 v0)``: the kernel does the same (:func:`_fma`, one
-  rounding less than the plain expression; a different rounding could flip the comparison
-  exactly at its boundary);
-* what numpy computes through BLAS matrix-vector products (the neighbour speed moments, the
-  posterior score) stays in numpy in the callers: BLAS's summation order is the library's;
+* the occlusion test's dot products and the neighbour speed moments came from BLAS's
+  products: the kernels follow their order (``_kernels_blas``: a fused multiply-add, and
+  ``dgemv_t``'s lanes), so a rounding cannot flip a comparison at its boundary;
 * sums that numpy reduces itself follow its pairwise order
-  (:func:`~rarl_safe.risk._kernels_sum.pairwise_sum`), and
-  ``exp``/``log`` are the C library's, which numpy calls too where it has no SIMD version of
-  its own (float64 on CPUs without AVX-512, as here; with AVX-512 numpy's may differ in the
-  last bit, and the equality tests would show it).
+  (:func:`~rarl_safe.risk._kernels_sum.pairwise_sum`), and ``exp``/``log`` are the C
+  library's, which numpy calls too where it has no SIMD version of its own (float64 on CPUs
+  without AVX-512, as here).
 
 Validation stays in Python, before the kernels. Every kernel is ``cache=True``: the compile
-time (a few seconds) is paid once per machine, later processes load the cached code.
+time (seconds) is paid once per machine, later processes load the cached code.
 """
 
 from __future__ import annotations
@@ -30,37 +31,44 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from llvmlite import ir  # type: ignore[import-untyped]
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
+from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_sum import pairwise_sum
+from rarl_safe.risk._kernels_blas import fma, gemv_sums
+from rarl_safe.risk._kernels_idm import SCORE, STATE_EXTRA, update_humans
 
-__all__ = ["EMERGENCY_DECEL_MPS2", "dense_neighbourhood_kernel", "idm_log_posterior_kernel",
-           "idm_predict_kernel", "previous_state_kernel", "relation_kernel",
-           "scene_values_ok", "speed_variance_kernel"]
+FloatArray = NDArray[np.float64]
 
+__all__ = ["DENSE_MAX", "dense_neighbourhood_kernel", "extract_kernel", "pack_features",
+           "scene_values_ok"]
 
-#: Harder braking than this is never predicted [m/s^2] (SUMO's default emergencyDecel).
-EMERGENCY_DECEL_MPS2 = 9.0
+DENSE_MAX = 256
+"""Up to this many vehicles the neighbourhood loops over all (N, N) pairs: compiled, that
+beats the grid at every size measured up to N = 1000 (docs/risk.md, Speed); 256 keeps the
+(N, N) matrix small and the tests' numpy reference of the dense path fast."""
 
-
-def _fma_typer(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
-    """``a * b + c`` with one rounding (LLVM's ``llvm.fma.f64``; the FMA instruction where the
-    CPU has one, a correctly rounded library call elsewhere)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        d = ir.DoubleType()
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]),
-                                            "llvm.fma.f64")
-        return builder.call(fn, args)
-
-    return sig, codegen
+# layout of the packed constants (pack_features)
+(F_OBSTACLES, F_MIN_GAP, F_STANDSTILL, F_RESPONSE, F_TWO_BRAKE, F_TWO_LEADER_BRAKE, F_INITIAL,
+ F_UPPER, F_LOWER, F_RADIUS, F_HALF_WIDTH_SQ, F_SENSOR, F_WINDOW_KM, F_SIZE) = (
+    0, 1, 2, 3, 4, 5, 6, 10, 14, 18, 19, 20, 21, 22)
 
 
-_fma: Any = intrinsic(_fma_typer)  # called inside kernels as _fma(a, b, c)
+def pack_features(include_obstacles: bool, min_gap_m: float, standstill_gap_m: float,
+                  response_time_s: float, two_brake: float, two_leader_brake: float,
+                  initial: FloatArray, upper: FloatArray, lower: FloatArray, radius_m: float,
+                  half_width_m: float, sensor_range_m: float) -> FloatArray:
+    """The kernels' constants of one feature config (``features.LeaderConstants`` and the
+    neighbourhood's): flags and scalars, the (4,) start and clip bounds of the per-relation
+    (inverse TTC, -headway, DRAC, -barrier), then radius, squared half-width, sensor range and
+    the density window ``2 R`` in km."""
+    out = np.empty(F_SIZE)
+    out[:F_INITIAL] = (float(include_obstacles), min_gap_m, standstill_gap_m, response_time_s,
+                       two_brake, two_leader_brake)
+    out[F_INITIAL:F_UPPER] = initial
+    out[F_UPPER:F_LOWER] = upper
+    out[F_LOWER:F_RADIUS] = lower
+    out[F_RADIUS:] = (radius_m, half_width_m**2, sensor_range_m, 2.0 * radius_m / 1000.0)
+    return out
 
 
 @njit(cache=True)
@@ -81,108 +89,21 @@ def scene_values_ok(speed: Any, accel: Any, xy: Any, lane: Any, pairs: Any, gap:
 
 
 @njit(cache=True)
-def dense_neighbourhood_kernel(xy: Any, lane: Any, score: Any, speed: Any, radius_m: float,
-                               half_width_sq_m2: float, sensor_range_m: float,
-                               window_km: float, group: Any, size: Any, speed_sq: Any,
-                               out: Any) -> None:
-    """Density, occluded share and neighbour aggressiveness of N vehicles into columns 3, 6
-    and 7 of ``out`` (N, F); for the caller's speed moments, ``group`` (N, N) 1.0 where
-    within the radius (the vehicle itself included), ``size`` (N,) its row sums and
-    ``speed_sq`` the squared speeds."""
-    n = xy.shape[0]
-    for i in range(n):
-        speed_sq[i] = speed[i] * speed[i]
-    dist = np.empty((n, n))
-    for i in range(n):  # symmetric, exactly: (x_k - x_i)^2 = (x_i - x_k)^2
-        dist[i, i] = 0.0
-        for k in range(i + 1, n):
-            dx = xy[i, 0] - xy[k, 0]
-            dy = xy[i, 1] - xy[k, 1]
-            d = np.sqrt(dx * dx + dy * dy)
-            dist[i, k] = d
-            dist[k, i] = d
-    n_lanes = 1
-    for i in range(n):
-        if lane[i] + 1 > n_lanes:
-            n_lanes = lane[i] + 1
-    seen = np.zeros(n_lanes, dtype=np.bool_)
-    # vehicle i's neighbours, packed: distance, unit vector from the neighbour to i (numpy's
-    # delta[i, k] = xy[i] - xy[k] over max(d, 1e-9)) and cos atan(w / d) = d / sqrt(d^2 + w^2)
-    nb_d = np.empty(n)
-    nb_x = np.empty(n)
-    nb_y = np.empty(n)
-    nb_cos = np.empty(n)
-    for i in range(n):
-        seen[:] = False
-        m = 0
-        lanes = 0
-        total = 0.0
-        best = 0.0
-        for k in range(n):
-            d = dist[i, k]
-            if d <= radius_m:
-                group[i, k] = 1.0
-                total += 1.0
-                if not seen[lane[k]]:
-                    seen[lane[k]] = True
-                    lanes += 1
-                if k != i:
-                    floor = 1e-9 if d < 1e-9 else d
-                    nb_d[m] = d
-                    nb_x[m] = (xy[i, 0] - xy[k, 0]) / floor
-                    nb_y[m] = (xy[i, 1] - xy[k, 1]) / floor
-                    nb_cos[m] = d / np.sqrt(d * d + half_width_sq_m2)
-                    m += 1
-                    if score[k] > best:
-                        best = score[k]
-            else:
-                group[i, k] = 0.0
-        size[i] = total
-        count = total - 1.0
-        out[i, 3] = count / window_km / lanes
-        out[i, 7] = best
-        # k is hidden from i when beyond the sensor range, or when a neighbour j closer to i
-        # covers its bearing: cos(angle i->k, i->j) > cos atan(w / d_ij). Only neighbours can
-        # occlude (any other j is farther than every neighbour k; j = i has a zero unit vector
-        # and cos 0 = 0, never above it). The test over j has no branch, so it vectorises.
-        hidden = 0
-        for a in range(m):
-            d_k = nb_d[a]
-            if d_k > sensor_range_m:
-                hidden += 1
-                continue
-            u0, u1 = nb_x[a], nb_y[a]
-            covered = False
-            for b in range(m):
-                covered |= (nb_d[b] < d_k) & (_fma(u1, nb_y[b], u0 * nb_x[b]) > nb_cos[b])
-            hidden += covered
-        out[i, 6] = hidden / (1.0 if count < 1.0 else count)
-
-
-@njit(cache=True)
-def speed_variance_kernel(first: Any, second: Any, size: Any, out: Any) -> None:
-    """Column 4 of ``out``: the neighbourhood speed variance ``max(E[v^2] - E[v]^2, 0)`` from
-    the (N,) sums of speeds and of squared speeds over ``size`` vehicles each."""
-    for i in range(size.shape[0]):
-        mean = first[i] / size[i]
-        var = second[i] / size[i]
-        var -= mean * mean
-        out[i, 4] = 0.0 if var < 0.0 else var
-
-
-@njit(cache=True)
-def relation_kernel(pairs: Any, gap_m: Any, speed_mps: Any, include_obstacles: bool,
-                    min_gap_m: float, standstill_gap_m: float, response_time_s: float,
-                    two_brake: float, two_leader_brake: float, initial: Any, upper: Any,
-                    lower: Any, out: Any, lead_gap_m: Any, closing_mps: Any,
-                    has_leader: Any) -> None:
+def _relations(pairs: Any, gap_m: Any, speed_mps: Any, consts: Any, out: Any,
+               lead_gap_m: Any, closing_mps: Any, has_leader: Any) -> None:  # pragma: no cover
     """Per-relation features (``features.LeaderConstants``), worst over each vehicle's leaders,
     into columns 0, 1, 2, 5 of ``out`` (N, F), and each vehicle's closest vehicle leader (the
     reference's ``leader_features`` and ``closest_vehicle_leader``): gap (0 without one),
     closing speed, whether it has one (obstacles are not what a human's car-following reacts
-    to). ``initial``, ``upper``, ``lower``: the (4,) start and clip bounds of the (inverse
-    TTC, -headway, DRAC, -barrier) maxima."""
+    to)."""
     n = out.shape[0]
+    include_obstacles = consts[F_OBSTACLES] != 0.0
+    min_gap_m, standstill_gap_m = consts[F_MIN_GAP], consts[F_STANDSTILL]
+    response_time_s = consts[F_RESPONSE]
+    two_brake, two_leader_brake = consts[F_TWO_BRAKE], consts[F_TWO_LEADER_BRAKE]
+    initial = consts[F_INITIAL:F_UPPER]
+    upper = consts[F_UPPER:F_LOWER]
+    lower = consts[F_LOWER:F_RADIUS]
     acc = np.empty((n, 4))
     for i in range(n):
         for c in range(4):
@@ -233,88 +154,132 @@ def relation_kernel(pairs: Any, gap_m: Any, speed_mps: Any, include_obstacles: b
 
 
 @njit(cache=True)
-def _idm(v: float, v_closing: float, gap_floor: float, has: bool, g: int, grid: Any,
-         standstill_gap_m: float) -> float:
-    """IDM acceleration at speed ``v`` under grid parameters ``grid[:, g]`` (desired speed,
-    headway, maximum acceleration, ``2 sqrt(a_max b)``); ``v_closing`` = v times the closing
-    speed, ``gap_floor`` = the gap floored at 0.1 m."""
-    ratio = v / grid[0, g]
-    ratio *= ratio
-    ratio *= ratio  # (v / v0)^4 by two squarings
-    free = 1.0 - ratio
-    if has:  # numpy multiplied the interaction term by 0 without a leader: free - 0 = free
-        term = v * grid[1, g] + v_closing / grid[3, g]
-        if term <= 0.0:  # numpy's maximum(0, term): 0 on a tie
-            term = 0.0
-        term += standstill_gap_m
-        term /= gap_floor
-        term *= term
-        free -= term
-    free *= grid[2, g]
-    return -EMERGENCY_DECEL_MPS2 if free < -EMERGENCY_DECEL_MPS2 else free
+def _neighbourhood(xy: Any, lane: Any, score: Any, speed: Any, radius_m: float,
+                   half_width_sq_m2: float, sensor_range_m: float, window_km: float,
+                   out: Any) -> None:  # pragma: no cover - compiled
+    """Density, speed variance, occluded share and neighbour aggressiveness of N vehicles into
+    columns 3, 4, 6 and 7 of ``out`` (N, F), from all (N, N) distances."""
+    n = xy.shape[0]
+    speed_sq = np.empty(n)
+    for i in range(n):
+        speed_sq[i] = speed[i] * speed[i]
+    # per pair, once: the reference's (N, N) distance, and for neighbours the unit vector
+    # from k to i (its delta[i, k] = xy[i] - xy[k] over max(d, 1e-9); from i to k exactly the
+    # negative, up to the sign of a zero, which no comparison sees) and the occluder's
+    # cos atan(w / d) = d / sqrt(d^2 + w^2)
+    dist = np.empty((n, n))
+    unit_x = np.empty((n, n))
+    unit_y = np.empty((n, n))
+    cos_half = np.empty((n, n))
+    for i in range(n):  # symmetric, exactly: (x_k - x_i)^2 = (x_i - x_k)^2
+        dist[i, i] = 0.0
+        for k in range(i + 1, n):
+            dx = xy[i, 0] - xy[k, 0]
+            dy = xy[i, 1] - xy[k, 1]
+            d = np.sqrt(dx * dx + dy * dy)
+            dist[i, k] = d
+            dist[k, i] = d
+            if d <= radius_m:
+                floor = 1e-9 if d < 1e-9 else d
+                ux = dx / floor
+                uy = dy / floor
+                unit_x[i, k] = ux
+                unit_y[i, k] = uy
+                unit_x[k, i] = -ux
+                unit_y[k, i] = -uy
+                c = d / np.sqrt(d * d + half_width_sq_m2)
+                cos_half[i, k] = c
+                cos_half[k, i] = c
+    n_lanes = 1
+    for i in range(n):
+        if lane[i] + 1 > n_lanes:
+            n_lanes = lane[i] + 1
+    seen = np.zeros(n_lanes, dtype=np.bool_)
+    group = np.empty(n, dtype=np.bool_)  # row i of the reference's 0/1 neighbourhood matrix
+    # vehicle i's neighbours, packed (contiguous for the occlusion loop)
+    nb_d = np.empty(n)
+    nb_x = np.empty(n)
+    nb_y = np.empty(n)
+    nb_cos = np.empty(n)
+    for i in range(n):
+        seen[:] = False
+        m = 0
+        lanes = 0
+        total = 0.0
+        best = 0.0
+        for k in range(n):
+            d = dist[i, k]
+            if d <= radius_m:
+                group[k] = True
+                total += 1.0
+                if not seen[lane[k]]:
+                    seen[lane[k]] = True
+                    lanes += 1
+                if k != i:
+                    nb_d[m] = d
+                    nb_x[m] = unit_x[i, k]
+                    nb_y[m] = unit_y[i, k]
+                    nb_cos[m] = cos_half[i, k]
+                    m += 1
+                    if score[k] > best:
+                        best = score[k]
+            else:
+                group[k] = False
+        count = total - 1.0
+        out[i, 3] = count / window_km / lanes
+        first, second = gemv_sums(group, speed, speed_sq, i, n)  # in the reference's order
+        mean = first / total
+        var = second / total
+        var -= mean * mean
+        out[i, 4] = 0.0 if var < 0.0 else var
+        out[i, 7] = best
+        # k is hidden from i when beyond the sensor range, or when a neighbour j closer to i
+        # covers its bearing: cos(angle i->k, i->j) > cos atan(w / d_ij). Only neighbours can
+        # occlude (any other j is farther than every neighbour k; j = i has a zero unit vector
+        # and cos 0 = 0, never above it). The test over j has no branch, so it vectorises.
+        hidden = 0
+        for a in range(m):
+            d_k = nb_d[a]
+            if d_k > sensor_range_m:
+                hidden += 1
+                continue
+            u0, u1 = nb_x[a], nb_y[a]
+            covered = False
+            for b in range(m):
+                covered |= (nb_d[b] < d_k) & (fma(u1, nb_y[b], u0 * nb_x[b]) > nb_cos[b])
+            hidden += covered
+        out[i, 6] = hidden / (1.0 if count < 1.0 else count)
 
 
 @njit(cache=True)
-def idm_predict_kernel(speed: Any, closing: Any, gap: Any, has_leader: Any, grid: Any,
-                       standstill_gap_m: float, out: Any) -> None:
-    """(H, G) IDM acceleration of H vehicles under each of the G grid parameters (``grid``
-    (4, G): desired speed, headway, maximum acceleration, ``2 sqrt(a_max b)``)."""
-    for h in range(speed.shape[0]):
-        v = speed[h]
-        v_closing = v * closing[h]
-        gap_floor = 0.1 if gap[h] < 0.1 else gap[h]
-        for g in range(grid.shape[1]):
-            out[h, g] = _idm(v, v_closing, gap_floor, has_leader[h], g, grid, standstill_gap_m)
+def dense_neighbourhood_kernel(xy: Any, lane: Any, score: Any, speed: Any, radius_m: float,
+                               half_width_sq_m2: float, sensor_range_m: float,
+                               window_km: float, out: Any) -> None:  # pragma: no cover
+    """The dense neighbourhood features alone (``neighbours.dense_neighbourhood``)."""
+    _neighbourhood(xy, lane, score, speed, radius_m, half_width_sq_m2, sensor_range_m,
+                   window_km, out)
 
 
 @njit(cache=True)
-def idm_log_posterior_kernel(log_prior: Any, speed: Any, closing: Any, gap: Any,
-                             has_leader: Any, accel: Any, grid: Any, standstill_gap_m: float,
-                             accel_noise_mps2: float, forgetting: float, log_post: Any,
-                             unnormalised: Any, total: Any) -> None:
-    """One observed acceleration per vehicle (``AggressivenessTracker._absorb``): the (H, G)
-    normalised log-posterior, the exponentials of the max-shifted one (``unnormalised``) and
-    their (H,) row sums ``total``; ``grid`` as in :func:`idm_predict_kernel`."""
-    keep = 1.0 - forgetting
-    n_grid = grid.shape[1]
-    for h in range(speed.shape[0]):
-        v = speed[h]
-        v_closing = v * closing[h]
-        gap_floor = 0.1 if gap[h] < 0.1 else gap[h]
-        a = accel[h]
-        row = log_post[h]
-        prior = log_prior[h]
-        for g in range(n_grid):
-            pred = _idm(v, v_closing, gap_floor, has_leader[h], g, grid, standstill_gap_m)
-            resid = (a - pred) / accel_noise_mps2
-            resid *= resid
-            resid *= 0.5
-            row[g] = keep * prior[g] - resid
-        top = -np.inf
-        for g in range(n_grid):
-            if row[g] > top or row[g] != row[g]:  # numpy's maximum keeps a NaN
-                top = row[g]
-        exp_row = unnormalised[h]
-        for g in range(n_grid):
-            u = row[g] - top
-            row[g] = u
-            # exp(u) rounds to +0 below about -745.13: skip libm's slow underflow path
-            exp_row[g] = np.exp(u) if u >= -746.0 else 0.0
-        total[h] = pairwise_sum(exp_row)  # the row is exactly n_grid long
-        log_total = np.log(total[h])
-        for g in range(n_grid):
-            row[g] -= log_total
-
-
-@njit(cache=True)
-def previous_state_kernel(speed: Any, closing: Any, gap: Any, has_leader: Any, prev: Any,
-                          prev_has: Any) -> None:
-    """What each human's next acceleration answers (``AggressivenessTracker.update``):
-    ``prev`` (3, H) its speed, closing speed (0 without a leader) and gap (1 m without one);
-    ``prev_has`` whether it has a leader."""
-    for h in range(speed.shape[0]):
-        has = has_leader[h]
-        prev_has[h] = has
-        prev[0, h] = speed[h]
-        prev[1, h] = closing[h] if has else 0.0
-        prev[2, h] = gap[h] if has else 1.0
+def extract_kernel(speed: Any, accel: Any, xy: Any, lane: Any, pairs: Any, gap: Any,
+                   humans: Any, old_state: Any, consts: Any, idm: Any, out: Any,
+                   state: Any) -> None:  # pragma: no cover - compiled
+    """One step of ``FeatureExtractor.extract``: the (N, F) features into ``out`` (all but the
+    neighbourhood columns above :data:`DENSE_MAX` vehicles) and the humans' new tracker state
+    into ``state`` (``_kernels_idm``). ``humans`` (2, H): each human's row in the scene and in
+    ``old_state`` (-1: new)."""
+    n = speed.shape[0]
+    lead_gap = np.empty(n)
+    closing = np.empty(n)
+    has_leader = np.empty(n, dtype=np.bool_)
+    _relations(pairs, gap, speed, consts, out, lead_gap, closing, has_leader)
+    rows = humans[0]
+    update_humans(old_state, humans[1], rows, speed, accel, closing, lead_gap, has_leader,
+                  idm, state)
+    if n <= DENSE_MAX:
+        score = np.zeros(n)
+        column = state.shape[1] - STATE_EXTRA + SCORE
+        for h in range(rows.shape[0]):
+            score[rows[h]] = state[h, column]
+        _neighbourhood(xy, lane, score, speed, consts[F_RADIUS], consts[F_HALF_WIDTH_SQ],
+                       consts[F_SENSOR], consts[F_WINDOW_KM], out)

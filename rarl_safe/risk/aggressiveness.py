@@ -17,21 +17,28 @@ prior mean, 0.5 on a symmetric grid.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_features import (
+from rarl_safe.risk._kernels_idm import (
     EMERGENCY_DECEL_MPS2,
-    idm_log_posterior_kernel,
+    PREV_CLOSING,
+    PREV_GAP,
+    PREV_HAS,
+    PREV_SPEED,
+    SCORE,
+    STATE_EXTRA,
     idm_predict_kernel,
-    previous_state_kernel,
+    pack_idm,
+    tracker_update_kernel,
 )
 from rarl_safe.risk.config import AggressivenessConfig
-from rarl_safe.risk.tracking import realign
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 __all__ = ["EMERGENCY_DECEL_MPS2", "AggressivenessTracker"]
 
@@ -40,44 +47,98 @@ def _normalised(values: FloatArray) -> FloatArray:
     return (values - values.min()) / (values.max() - values.min())
 
 
+def _vectors(h: int, **arrays: NDArray[Any]) -> list[NDArray[Any]]:
+    """The arrays as contiguous (h,) float64 vectors (bool for ``has_leader``); the kernels do
+    not check bounds, so a wrong length raises ``ValueError`` naming the array."""
+    out = []
+    for name, values in arrays.items():
+        arr = np.asarray(values, dtype=bool if name == "has_leader" else float, order="C")
+        if arr.shape != (h,):
+            raise ValueError(f"{name} must have shape ({h},), got {arr.shape}")
+        out.append(arr)
+    return out
+
+
 class AggressivenessTracker:
-    """Grid posteriors over IDM parameters, one per human vehicle id."""
+    """Grid posteriors over IDM parameters, one per human vehicle id.
+
+    The state of step t is one fresh (H, G + 5) array (``_kernels_idm``: the log-posteriors,
+    then what each vehicle's next acceleration answers, then its score), never written after
+    its step: :attr:`log_posterior` of one step stays valid after the next.
+    """
 
     def __init__(self, cfg: AggressivenessConfig) -> None:
         self.cfg = cfg
-        headway, accel, speed = np.meshgrid(
-            np.asarray(cfg.time_headway_grid_s), np.asarray(cfg.max_accel_grid_mps2),
-            np.asarray(cfg.desired_speed_grid_mps), indexing="ij")
+        headway_axis = np.asarray(cfg.time_headway_grid_s, dtype=float)
+        accel_axis = np.asarray(cfg.max_accel_grid_mps2, dtype=float)
+        speed_axis = np.asarray(cfg.desired_speed_grid_mps, dtype=float)
+        headway, accel, speed = np.meshgrid(headway_axis, accel_axis, speed_axis,
+                                            indexing="ij")
         self.grid_headway_s = headway.ravel()
         self.grid_max_accel_mps2 = accel.ravel()
         self.grid_desired_speed_mps = speed.ravel()
         self.grid_score = 0.5 * (_normalised(self.grid_max_accel_mps2)
                                  + 1.0 - _normalised(self.grid_headway_s))
         size = self.grid_score.size
-        # (4, G) the kernels' grid: desired speed, headway, maximum acceleration and the
-        # IDM's brake denominator 2 sqrt(a_max b)
-        self._idm_grid = np.stack([
-            self.grid_desired_speed_mps, self.grid_headway_s, self.grid_max_accel_mps2,
-            2.0 * np.sqrt(self.grid_max_accel_mps2 * cfg.comfortable_decel_mps2)])
         self._log_uniform = -np.log(size)
         self._prior_score = float((np.exp(np.full((1, size), self._log_uniform))
                                    @ self.grid_score)[0])
+        self.constants = pack_idm(headway_axis, accel_axis, speed_axis,
+                                  cfg.comfortable_decel_mps2, cfg.standstill_gap_m,
+                                  cfg.accel_noise_mps2, cfg.forgetting,
+                                  float(self._log_uniform), self._prior_score, self.grid_score)
+        """The kernels' constants (``_kernels_idm.pack_idm``): the grid's axes (a product grid,
+        desired speed fastest), the scalars of ``cfg`` and the grid's scores."""
+        self._n_grid = size
         self.ids: tuple[str, ...] = ()
-        self.log_posterior = np.zeros((0, size))
-        # The previous step's state of each tracked vehicle: what its reported accel answered.
-        self._prev_speed_mps = np.zeros(0)
-        self._prev_closing_mps = np.zeros(0)
-        self._prev_gap_m = np.zeros(0)
-        self._prev_has_leader = np.zeros(0, dtype=bool)
+        self.state = np.zeros((0, size + STATE_EXTRA))
+        """(H, G + 5) the kernels' state of the tracked vehicles (:attr:`ids`); replaced, never
+        written, by each step."""
+        self._identity = np.zeros(0, dtype=np.int64)
+
+    @property
+    def log_posterior(self) -> FloatArray:
+        """(H, G) normalised log-posteriors of the tracked vehicles (:attr:`ids`)."""
+        return self.state[:, :self._n_grid]
+
+    @property
+    def previous_state(self) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+        """(H,) speed, closing speed (0 without a leader), gap (1 m without one) and whether
+        it has a leader, of each tracked vehicle's last step: what its next reported
+        acceleration answers."""
+        g = self._n_grid
+        s = self.state
+        return (s[:, g + PREV_SPEED], s[:, g + PREV_CLOSING], s[:, g + PREV_GAP],
+                s[:, g + PREV_HAS] != 0.0)
+
+    def source_rows(self, ids: tuple[str, ...]) -> IntArray:
+        """(H,) each of ``ids``' row in the current state, -1 where it is new (a vehicle that
+        left and came back starts afresh: nothing was observed meanwhile)."""
+        if ids == self.ids:
+            if self._identity.size != len(ids):
+                self._identity = np.arange(len(ids), dtype=np.int64)
+            return self._identity
+        old_row = {vid: i for i, vid in enumerate(self.ids)}
+        return np.array([old_row.get(vid, -1) for vid in ids], dtype=np.int64)
+
+    def commit(self, ids: tuple[str, ...], state: FloatArray) -> None:
+        """Make ``state`` (a fresh (H, G + 5) array from the kernels) the tracker's state of
+        the vehicles ``ids``."""
+        self.ids = ids
+        self.state = state
+
+    def new_state(self, n: int) -> FloatArray:
+        """An uninitialised state array for ``n`` vehicles."""
+        return np.empty((n, self._n_grid + STATE_EXTRA))
 
     def predicted_accel_mps2(self, speed_mps: FloatArray, closing_mps: FloatArray,
                              gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
         """(H, G) IDM acceleration of H vehicles under each of the G grid parameters."""
-        out = np.empty((len(speed_mps), self.grid_score.size))
-        idm_predict_kernel(np.asarray(speed_mps, dtype=float),
-                           np.asarray(closing_mps, dtype=float), np.asarray(gap_m, dtype=float),
-                           np.asarray(has_leader, dtype=bool), self._idm_grid,
-                           self.cfg.standstill_gap_m, out)
+        h = len(speed_mps)
+        speed, closing, gap, has = _vectors(h, speed_mps=speed_mps, closing_mps=closing_mps,
+                                            gap_m=gap_m, has_leader=has_leader)
+        out = np.empty((h, self._n_grid))
+        idm_predict_kernel(speed, closing, gap, has, self.constants, out)
         return out
 
     def update(self, ids: Sequence[str], speed_mps: FloatArray, accel_mps2: FloatArray,
@@ -85,56 +146,20 @@ class AggressivenessTracker:
         """Absorb one step of H human vehicles; return their (H,) aggressiveness scores.
 
         ``closing_mps`` = own speed - leader speed and ``gap_m`` describe the vehicle's closest
-        vehicle leader where ``has_leader`` (ignored elsewhere).
+        vehicle leader where ``has_leader`` (ignored elsewhere). A new id starts from the
+        uniform prior (its score is the prior mean); the others absorb ``accel_mps2`` against
+        the IDM prediction from their previous step's state.
         """
         ids = tuple(ids)
-        size = self.grid_score.size
-        if ids == self.ids:  # the same humans as last step: no realignment
-            log_post, score = self._absorb(self.log_posterior, self._prev_speed_mps,
-                                           self._prev_closing_mps, self._prev_gap_m,
-                                           self._prev_has_leader, accel_mps2)
-        else:
-            kept_new, kept_old, fresh = realign(self.ids, ids)
-            log_post = np.empty((len(ids), size))
-            score = np.empty(len(ids))
-            log_post[fresh] = self._log_uniform
-            score[fresh] = self._prior_score
-            if kept_new.size:
-                log_post[kept_new], score[kept_new] = self._absorb(
-                    self.log_posterior[kept_old], self._prev_speed_mps[kept_old],
-                    self._prev_closing_mps[kept_old], self._prev_gap_m[kept_old],
-                    self._prev_has_leader[kept_old], accel_mps2[kept_new])
-        self.ids = ids
-        self.log_posterior = log_post
-        prev = np.empty((3, len(ids)))  # speed, closing speed (0) and gap (1 m) without leader
-        has = np.empty(len(ids), dtype=np.bool_)
-        previous_state_kernel(np.asarray(speed_mps, dtype=float),
-                              np.asarray(closing_mps, dtype=float),
-                              np.asarray(gap_m, dtype=float), np.asarray(has_leader, dtype=bool),
-                              prev, has)
-        self._prev_speed_mps, self._prev_closing_mps, self._prev_gap_m = prev
-        self._prev_has_leader = has
-        return score
-
-    def _absorb(self, log_prior: FloatArray, speed_mps: FloatArray, closing_mps: FloatArray,
-                gap_m: FloatArray, has_leader: BoolArray, accel_mps2: FloatArray,
-                ) -> tuple[FloatArray, FloatArray]:
-        """(H, G) normalised log-posterior after one observed acceleration per vehicle, and
-        the (H,) scores under it (:meth:`scores`, from the same exponentials: the posterior is
-        ``exp(u) / sum exp(u)`` of the max-shifted log-posterior ``u``)."""
-        # everything but the score's matrix-vector product in one compiled loop (its exp and
-        # log are the C library's, as numpy's are on this machine: tests/risk compare the two)
-        updated = np.empty(log_prior.shape)
-        unnormalised = np.empty(log_prior.shape)
-        total = np.empty(log_prior.shape[0])
-        cfg = self.cfg
-        idm_log_posterior_kernel(log_prior, speed_mps, closing_mps, gap_m, has_leader,
-                                 accel_mps2, self._idm_grid, cfg.standstill_gap_m,
-                                 cfg.accel_noise_mps2, cfg.forgetting, updated, unnormalised,
-                                 total)
-        score = unnormalised @ self.grid_score  # BLAS's summation order, as recorded
-        score /= total
-        return updated, score
+        h = len(ids)
+        speed, accel, closing, gap, has = _vectors(
+            h, speed_mps=speed_mps, accel_mps2=accel_mps2, closing_mps=closing_mps, gap_m=gap_m,
+            has_leader=has_leader)
+        state = self.new_state(h)
+        tracker_update_kernel(self.state, self.source_rows(ids), speed, accel, closing, gap,
+                              has, self.constants, state)
+        self.commit(ids, state)
+        return state[:, self._n_grid + SCORE].copy()
 
     def posterior(self) -> FloatArray:
         """(H, G) posterior probabilities of the tracked vehicles over the grid."""

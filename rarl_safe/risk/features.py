@@ -3,12 +3,12 @@
 Every feature is finite and bounded: a vehicle without a leader, with an opening gap or at
 standstill gets the benign end of each range (no risk), never inf or NaN.
 
-Speed: at the scene sizes of a rollout (tens of vehicles) numpy's cost was the number of
-calls, so the per-relation features, the closest vehicle leaders, the IDM posterior update and
-the dense neighbourhood run as compiled loops (``_kernels_features.py``; the numpy
-implementation is kept in ``tests/risk/reference_features.py`` and the kernels are tested
-equal to it, bit for bit). Above :data:`DENSE_MAX` vehicles the neighbours come from a sorted
-grid (``neighbours.py``, O(N log N)) instead of the dense (N, N) matrices.
+Speed: at the scene sizes of a rollout (tens of vehicles) the cost was the number of calls,
+so one compiled call per step does the per-relation features, the closest vehicle leaders,
+the IDM posterior update and the dense neighbourhood (``_kernels_features.extract_kernel``;
+the numpy implementation is kept in ``tests/risk/reference_features.py`` and the kernels are
+tested against it). Above :data:`DENSE_MAX` vehicles the neighbours come from a sorted grid
+(``neighbours.py``, O(N log N)) instead of the dense (N, N) distances.
 ``tests/risk/test_fast_path.py`` checks the result against recorded outputs.
 """
 
@@ -17,10 +17,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_features import relation_kernel
+from rarl_safe.risk._kernels_features import DENSE_MAX, extract_kernel, pack_features
+from rarl_safe.risk._kernels_idm import SCORE, STATE_EXTRA
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig, FeatureConfig
-from rarl_safe.risk.neighbours import DENSE_MAX, dense_neighbourhood, sparse_neighbourhood
+from rarl_safe.risk.neighbours import sparse_neighbourhood
 from rarl_safe.risk.scene import CheckedScene, RiskScene, check_scene
 from rarl_safe.shield.config import ShieldConfig
 
@@ -77,40 +78,51 @@ class FeatureExtractor:
         self.cfg = cfg or FeatureConfig()
         self.shield_cfg = shield_cfg or ShieldConfig()
         self.tracker = AggressivenessTracker(aggressiveness or AggressivenessConfig())
-        self.leader_constants = LeaderConstants(self.cfg, self.shield_cfg)
+        self.leader_constants = c = LeaderConstants(self.cfg, self.shield_cfg)
+        f = self.cfg
+        self._consts = pack_features(
+            f.include_virtual_obstacles, f.min_gap_m, c.standstill_gap_m, c.response_time_s,
+            c.two_brake, c.two_leader_brake, c.initial, c.upper, c.lower,
+            f.neighbourhood_radius_m, f.vehicle_half_width_m, f.sensor_range_m)
+        # the humans of the last scene (ids and controlled flags as the key), their rows and
+        # ids, and the kernel's (2, H) rows / tracker rows when the tracker holds those ids
         self._humans_key: tuple[tuple[str, ...], bytes] = ((), b"")
-        self._humans: tuple[IntArray, tuple[str, ...]] = (np.zeros(0, dtype=np.int64), ())
+        self._human_rows: IntArray = np.zeros(0, dtype=np.int64)
+        self._human_ids: tuple[str, ...] = ()
+        self._same_humans = np.zeros((2, 0), dtype=np.int64)
 
-    def _human_rows(self, scene: CheckedScene) -> tuple[IntArray, tuple[str, ...]]:
-        """Rows and ids of the human vehicles (cached while ids and flags are unchanged)."""
-        key = (scene.ids, scene.controlled.tobytes())
-        if key != self._humans_key:
+    def _humans(self, scene: CheckedScene) -> IntArray:
+        """(2, H): the scene rows of the human vehicles and their rows in the tracker's state
+        (-1: new); realigned only when the ids or flags change."""
+        ids, flags = scene.ids, scene.controlled.tobytes()
+        key_ids, key_flags = self._humans_key
+        if not ((ids is key_ids or ids == key_ids) and flags == key_flags):
             rows = np.flatnonzero(~scene.controlled)
-            self._humans_key = key
-            self._humans = (rows, tuple(scene.ids[i] for i in rows.tolist()))
-        return self._humans
+            self._humans_key = (ids, flags)
+            self._human_rows = rows
+            self._human_ids = tuple(ids[i] for i in rows.tolist())
+            self._same_humans = np.stack([rows, np.arange(rows.size)])
+        if self.tracker.ids is self._human_ids:  # the humans of the last step, in its order
+            return self._same_humans
+        return np.stack([self._human_rows, self.tracker.source_rows(self._human_ids)])
 
     def extract(self, scene: RiskScene | CheckedScene) -> FloatArray:
         """(N, F) features of this step, in the order of :data:`FEATURE_NAMES`.
 
-        Updates the IDM posteriors of the human vehicles, so call it once per step.
+        Updates the IDM posteriors of the human vehicles, so call it once per step. The
+        returned array is new each step.
         """
         checked = scene if isinstance(scene, CheckedScene) else check_scene(scene)
-        n = checked.n
-        out = np.empty((n, N_FEATURES))
-        gap, closing, has_leader = np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_)
-        c, cfg = self.leader_constants, self.cfg
-        relation_kernel(checked.pairs, checked.gap_m, checked.speed_mps,
-                        cfg.include_virtual_obstacles, cfg.min_gap_m, c.standstill_gap_m,
-                        c.response_time_s, c.two_brake, c.two_leader_brake, c.initial, c.upper,
-                        c.lower, out, gap, closing, has_leader)
-        human_idx, human_ids = self._human_rows(checked)
-        score = np.zeros(n)
-        score[human_idx] = self.tracker.update(
-            human_ids, checked.speed_mps.take(human_idx), checked.accel_mps2.take(human_idx),
-            closing.take(human_idx), gap.take(human_idx), has_leader.take(human_idx))
-        if n <= DENSE_MAX:
-            dense_neighbourhood(checked, cfg, score, out)
-        else:
-            sparse_neighbourhood(checked, cfg, score, out)
+        humans = self._humans(checked)
+        tracker = self.tracker
+        out = np.empty((checked.n, N_FEATURES))
+        state = tracker.new_state(humans.shape[1])
+        extract_kernel(checked.speed_mps, checked.accel_mps2, checked.xy_m, checked.lane_index,
+                       checked.pairs, checked.gap_m, humans, tracker.state, self._consts,
+                       tracker.constants, out, state)
+        tracker.commit(self._human_ids, state)
+        if checked.n > DENSE_MAX:
+            score = np.zeros(checked.n)
+            score[self._human_rows] = state[:, SCORE - STATE_EXTRA]  # this step's scores
+            sparse_neighbourhood(checked, self.cfg, score, out)
         return out

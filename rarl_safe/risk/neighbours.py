@@ -2,11 +2,12 @@
 
 Neighbours of a vehicle are the other vehicles within ``neighbourhood_radius_m`` of its front
 bumper (Euclidean). Up to :data:`DENSE_MAX` vehicles one compiled loop goes over all (N, N)
-distances and, for the occlusion, over each vehicle's neighbour pairs; above, the neighbour
-pairs come from a grid of cells of the radius's size, sorted by cell (O(N log N)), and each
-vehicle's neighbours are packed into a (N, width) table. Both write the same values into
-columns 3, 4, 6 and 7 of the feature matrix (the speed variance's sums differ in rounding
-only).
+distances and, for the occlusion, over each vehicle's neighbour pairs (inside the step's one
+kernel call, ``_kernels_features.extract_kernel``; :func:`dense_neighbourhood` runs it alone);
+above, the neighbour pairs come from a grid of cells of the radius's size, sorted by cell
+(O(N log N)), and each vehicle's neighbours are packed into a (N, width) table. Both write the
+same values into columns 3, 4, 6 and 7 of the feature matrix (the speed variance's sums
+differ in rounding only).
 
 * density: the other vehicles within the radius, per km of the window ``2 R`` and per lane
   occupied in it (the distinct lane indices of the vehicle and its neighbours);
@@ -22,42 +23,30 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_features import dense_neighbourhood_kernel, speed_variance_kernel
+from rarl_safe.risk._kernels_features import DENSE_MAX, dense_neighbourhood_kernel
 from rarl_safe.risk.config import FeatureConfig
 from rarl_safe.risk.scene import CheckedScene
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-DENSE_MAX = 256
-"""Up to this many vehicles the neighbourhood loops over all (N, N) pairs: compiled, that
-beats the grid at every size measured up to N = 1000 (docs/risk.md, Speed); 256 keeps the
-(N, N) matrix small and the tests' numpy reference of the dense path fast."""
+__all__ = ["AGGRESSIVE", "DENSE_MAX", "DENSITY", "OCCLUDED", "SPEED_VAR", "dense_neighbourhood",
+           "neighbour_pairs", "sparse_neighbourhood"]
 DENSITY, SPEED_VAR, OCCLUDED, AGGRESSIVE = 3, 4, 6, 7
 """Columns of the neighbourhood features in ``FEATURE_NAMES``."""
 
 
 def dense_neighbourhood(scene: CheckedScene, cfg: FeatureConfig, score: FloatArray,
                         out: FloatArray) -> None:
-    """Neighbourhood features of up to :data:`DENSE_MAX` vehicles into ``out`` (N, F).
-
-    Density, occluded share and neighbour aggressiveness come from one compiled loop over the
-    (N, N) distances (``_kernels_features.dense_neighbourhood_kernel``); the speed moments'
-    sums stay numpy matrix-vector products of its 0/1 neighbourhood matrix (BLAS's summation
-    order, which the recorded results have).
-    """
-    n = scene.n
-    if n == 0:
-        return
-    group = np.empty((n, n))
-    size = np.empty(n)
-    speed_sq = np.empty(n)
+    """Neighbourhood features of up to :data:`DENSE_MAX` vehicles into ``out`` (N, F), from
+    the (N,) aggressiveness scores (0 for AVs): the dense part of the step's kernel alone
+    (``_kernels_features``; the speed moments' sums in BLAS's order, as the recorded results
+    have them)."""
     radius = cfg.neighbourhood_radius_m
-    speed = scene.speed_mps
-    dense_neighbourhood_kernel(scene.xy_m, scene.lane_index, score, speed, radius,
-                               cfg.vehicle_half_width_m**2, cfg.sensor_range_m,
-                               2.0 * radius / 1000.0, group, size, speed_sq, out)
-    speed_variance_kernel(group @ speed, group @ speed_sq, size, out)
+    dense_neighbourhood_kernel(scene.xy_m, scene.lane_index,
+                               np.asarray(score, dtype=float, order="C"), scene.speed_mps,
+                               radius, cfg.vehicle_half_width_m**2, cfg.sensor_range_m,
+                               2.0 * radius / 1000.0, out)
 
 
 def neighbour_pairs(xy: FloatArray, radius: float) -> tuple[IntArray, IntArray, FloatArray]:

@@ -128,6 +128,37 @@ def _shaped(name: str, values: NDArray[Any], shape: tuple[int, ...]) -> None:
         raise ValueError(f"scene.{name} must have shape {shape}, got {values.shape}")
 
 
+_LAST_IDS: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())
+"""The last ids that :func:`_checked_ids` accepted, as given and as checked: a rollout passes
+the same ids step after step, so comparing with them replaces the conversion and the
+uniqueness check (only a tuple of exact ``str`` is remembered: an equal tuple of other types,
+``1.0 == 1``, may convert to other strings)."""
+
+
+def _checked_ids(raw: Sequence[str]) -> tuple[str, ...]:
+    """``scene.ids`` as a tuple of str; ``ValueError`` naming the first repeated id."""
+    global _LAST_IDS
+    given = tuple(raw)
+    last_given, last_ids = _LAST_IDS
+    if given == last_given:
+        return last_ids
+    ids = tuple(map(str, given))
+    if len(set(ids)) != len(ids):
+        seen: dict[str, int] = {}
+        for i, vid in enumerate(ids):
+            if vid in seen:
+                raise ValueError(f"scene.ids[{i}] = '{vid}' repeats scene.ids[{seen[vid]}]")
+            seen[vid] = i
+    if all(type(v) is str for v in given):
+        _LAST_IDS = (given, ids)
+    return ids
+
+
+_new = object.__new__
+# dtype instances, not types: numpy converts a type on every call (~0.1 us each)
+_F8, _I8, _BOOL = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
+
+
 def check_scene(scene: RiskScene) -> CheckedScene:
     """Validate a scene; ``ValueError`` names the field and the first bad index.
 
@@ -135,38 +166,42 @@ def check_scene(scene: RiskScene) -> CheckedScene:
     (``_kernels_features.scene_values_ok``); only when it finds a problem (or a shape or
     dtype is wrong) do the field-by-field checks run, in their fixed order, to name it.
     """
-    ids = tuple(map(str, scene.ids))
+    ids = _checked_ids(scene.ids)
     n = len(ids)
-    if len(set(ids)) != n:
-        seen: dict[str, int] = {}
-        for i, vid in enumerate(ids):
-            if vid in seen:
-                raise ValueError(f"scene.ids[{i}] = '{vid}' repeats scene.ids[{seen[vid]}]")
-            seen[vid] = i
     # C order: the kernels are compiled for contiguous arrays (a strided view, as SUMO's
     # speeds are, is copied, which costs less than a second compiled version)
-    speed = np.asarray(scene.speed_mps, dtype=float, order="C")
-    accel = np.asarray(scene.accel_mps2, dtype=float, order="C")
+    speed = np.asarray(scene.speed_mps, dtype=_F8, order="C")
+    accel = np.asarray(scene.accel_mps2, dtype=_F8, order="C")
     lane = np.asarray(scene.lane_index)
-    xy = np.asarray(scene.xy_m, dtype=float, order="C")
+    xy = np.asarray(scene.xy_m, dtype=_F8, order="C")
     controlled = np.asarray(scene.controlled)
     pairs = np.asarray(scene.pairs)
+    gap = np.asarray(scene.gap_m, dtype=_F8, order="C")
     if pairs.size == 0:
         pairs = pairs.reshape(0, 2)
-    gap = np.asarray(scene.gap_m, dtype=float, order="C")
-    if pairs.size == 0:
         gap = gap.reshape(-1)
     # dtype.kind "iu": signed or unsigned integers (np.issubdtype costs microseconds a call)
     if (speed.shape == accel.shape == lane.shape == controlled.shape == (n,)
             and xy.shape == (n, 2) and (lane.dtype.kind in "iu" or not lane.size)
             and pairs.ndim == 2 and pairs.shape[1] == 2
             and (pairs.dtype.kind in "iu" or not pairs.size) and gap.shape == pairs.shape[:1]):
-        lane = lane.astype(np.int64, order="C", copy=False)
-        pairs = pairs.astype(np.int64, order="C", copy=False)
+        lane = lane.astype(_I8, order="C", copy=False)
+        pairs = pairs.astype(_I8, order="C", copy=False)
         if scene_values_ok(speed, accel, xy, lane, pairs, gap):
-            return CheckedScene(ids=ids, speed_mps=speed, accel_mps2=accel, lane_index=lane,
-                                xy_m=xy, controlled=controlled.astype(bool, copy=False),
-                                pairs=pairs, gap_m=gap)
+            if controlled.dtype is not _BOOL:
+                controlled = controlled.astype(_BOOL)
+            # the dataclass's frozen __init__ costs 3 us: fill the instance's fields directly
+            checked: CheckedScene = _new(CheckedScene)
+            fields = checked.__dict__
+            fields["ids"] = ids
+            fields["speed_mps"] = speed
+            fields["accel_mps2"] = accel
+            fields["lane_index"] = lane
+            fields["xy_m"] = xy
+            fields["controlled"] = controlled
+            fields["pairs"] = pairs
+            fields["gap_m"] = gap
+            return checked
     return _check_fields(scene, ids)
 
 

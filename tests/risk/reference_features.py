@@ -3,10 +3,13 @@ compiled kernels (``rarl_safe/risk/_kernels_features.py``) are tested against (t
 
 These are the package's functions as they were before the kernels (commit 57db210):
 per-relation features, closest vehicle leader, the dense neighbourhood and the humans' IDM
-posterior update. :class:`ReferenceExtractor` composes them like ``FeatureExtractor.extract``.
+posterior update with its bookkeeping of ids (:class:`ReferenceTracker`).
+:class:`ReferenceExtractor` composes them like ``FeatureExtractor.extract``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +26,7 @@ from rarl_safe.risk.neighbours import (
     sparse_neighbourhood,
 )
 from rarl_safe.risk.scene import CheckedScene, RiskScene, check_scene
+from rarl_safe.risk.tracking import realign
 from rarl_safe.shield.config import ShieldConfig
 
 FloatArray = NDArray[np.float64]
@@ -137,7 +141,53 @@ def dense_neighbourhood(scene: CheckedScene, cfg: FeatureConfig, score: FloatArr
 
 
 class ReferenceTracker(AggressivenessTracker):
-    """The IDM posterior update in numpy (the bookkeeping of ids is the package's)."""
+    """The IDM posterior update in numpy, with its own state (the package's grid)."""
+
+    def __init__(self, cfg: AggressivenessConfig) -> None:
+        super().__init__(cfg)
+        self._brake = 2.0 * np.sqrt(self.grid_max_accel_mps2 * cfg.comfortable_decel_mps2)
+        self._log_post = np.zeros((0, self.grid_score.size))
+        self._prev_speed_mps = np.zeros(0)
+        self._prev_closing_mps = np.zeros(0)
+        self._prev_gap_m = np.zeros(0)
+        self._prev_has_leader = np.zeros(0, dtype=bool)
+
+    @property
+    def log_posterior(self) -> FloatArray:
+        return self._log_post
+
+    @property
+    def previous_state(self) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+        return (self._prev_speed_mps, self._prev_closing_mps, self._prev_gap_m,
+                self._prev_has_leader)
+
+    def update(self, ids: Sequence[str], speed_mps: FloatArray, accel_mps2: FloatArray,
+               closing_mps: FloatArray, gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
+        ids = tuple(ids)
+        size = self.grid_score.size
+        if ids == self.ids:
+            log_post, score = self._absorb(self._log_post, self._prev_speed_mps,
+                                           self._prev_closing_mps, self._prev_gap_m,
+                                           self._prev_has_leader, accel_mps2)
+        else:
+            kept_new, kept_old, fresh = realign(self.ids, ids)
+            log_post = np.empty((len(ids), size))
+            score = np.empty(len(ids))
+            log_post[fresh] = self._log_uniform
+            score[fresh] = self._prior_score
+            if kept_new.size:
+                log_post[kept_new], score[kept_new] = self._absorb(
+                    self._log_post[kept_old], self._prev_speed_mps[kept_old],
+                    self._prev_closing_mps[kept_old], self._prev_gap_m[kept_old],
+                    self._prev_has_leader[kept_old], accel_mps2[kept_new])
+        self.ids = ids
+        self._log_post = log_post
+        has = np.array(has_leader, dtype=bool)
+        self._prev_speed_mps = np.array(speed_mps, dtype=float)
+        self._prev_closing_mps = np.where(has, closing_mps, 0.0)
+        self._prev_gap_m = np.where(has, gap_m, 1.0)
+        self._prev_has_leader = has
+        return score
 
     def predicted_accel_mps2(self, speed_mps: FloatArray, closing_mps: FloatArray,
                              gap_m: FloatArray, has_leader: BoolArray) -> FloatArray:
@@ -147,7 +197,7 @@ class ReferenceTracker(AggressivenessTracker):
         ratio *= ratio
         free = np.subtract(1.0, ratio, out=ratio)
         term = v * self.grid_headway_s[None, :]
-        term += (v * closing_mps[:, None]) / self._idm_grid[3]
+        term += (v * closing_mps[:, None]) / self._brake
         np.maximum(0.0, term, out=term)
         term += self.cfg.standstill_gap_m
         term /= np.maximum(gap_m, 0.1)[:, None]

@@ -1,22 +1,25 @@
-"""The compiled feature kernels equal the numpy reference (``reference_features.py``) bit for
-bit: random scene sequences with vehicles entering and leaving, missing leaders, obstacles,
-standstill and opening gaps (infinite TTC), N from 0 to DENSE_MAX and beyond, and layouts
-with exact ties (equal gaps, vehicles on one spot, neighbours exactly at the radius and at
-the sensor range, equal bearings)."""
+"""The compiled feature kernels agree with the numpy reference (``reference_features.py``) to
+a relative 1e-12 (the posterior score's sum is a plain loop, the reference's a BLAS product):
+random scene sequences with vehicles entering and leaving, missing leaders, obstacles,
+standstill and opening gaps (infinite TTC), N from 0 to DENSE_MAX and beyond; the decisions at
+exact ties (equal gaps, vehicles on one spot, neighbours exactly at the radius and at the
+sensor range, equal bearings, the occlusion boundary) and the IDM predictions exactly."""
 
 from __future__ import annotations
 
 import itertools
-from dataclasses import replace
+from dataclasses import FrozenInstanceError, fields, replace
 
 import numpy as np
 import pytest
 
 from rarl_safe.risk import FeatureConfig, FeatureExtractor
+from rarl_safe.risk._kernels_blas import gemv_sums
+from rarl_safe.risk._kernels_idm import LOG_MIN_NORMAL
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig
 from rarl_safe.risk.neighbours import DENSE_MAX
-from rarl_safe.risk.scene import _check_fields, check_scene
+from rarl_safe.risk.scene import CheckedScene, _check_fields, check_scene
 from tests.risk.helpers import ToyScene
 from tests.risk.reference_features import ReferenceExtractor, ReferenceTracker
 from tests.risk.test_fast_path import scene_sequence
@@ -72,12 +75,27 @@ def random_sequence(seed: int, n: int, steps: int, layout: str) -> list[ToyScene
     return out
 
 
+def assert_close(got: np.ndarray, want: np.ndarray) -> None:
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+
+
 def assert_same_run(scenes: list[ToyScene], cfg: FeatureConfig | None = None) -> None:
+    """Both extractors step through ``scenes``: features, the tracked ids, posteriors and the
+    previous states agree at every step; each step's features and posteriors stay as they
+    were after later steps (no buffer is reused)."""
     fast, slow = FeatureExtractor(cfg), ReferenceExtractor(cfg)
+    earlier: list[np.ndarray] = []
     for scene in scenes:
-        np.testing.assert_array_equal(fast.extract(scene), slow.extract(scene))
+        got = fast.extract(scene)
+        assert_close(got, slow.extract(scene))
         assert fast.tracker.ids == slow.tracker.ids
-        np.testing.assert_array_equal(fast.tracker.log_posterior, slow.tracker.log_posterior)
+        assert_close(fast.tracker.log_posterior, slow.tracker.log_posterior)
+        for a, b in zip(fast.tracker.previous_state, slow.tracker.previous_state, strict=True):
+            np.testing.assert_array_equal(a, b)
+        earlier += [got, got.copy(), fast.tracker.log_posterior,
+                    fast.tracker.log_posterior.copy()]
+    for k in range(0, len(earlier), 2):
+        np.testing.assert_array_equal(earlier[k], earlier[k + 1])
 
 
 @pytest.mark.parametrize("layout", ["random", "grid", "stacked"])
@@ -124,7 +142,7 @@ def test_occlusion_boundary_decides_like_the_reference() -> None:
         disagree += bool(((u @ u.T)[1, 0] > cos_half) != (plain > cos_half))
         scene = ToyScene(ids=["i", "j", "k"], speed_mps=np.zeros(3), xy_m=xy)
         np.testing.assert_array_equal(FeatureExtractor().extract(scene),
-                                      ReferenceExtractor().extract(scene))
+                                      ReferenceExtractor().extract(scene))  # no humans: exact
     assert disagree > 0
 
 
@@ -143,7 +161,8 @@ def test_idm_prediction_equals_the_reference() -> None:
 def test_scene_check_fast_path_equals_the_field_checks() -> None:
     """Valid scenes, also at the edges (-0.0 speed, zero gaps, obstacle leaders, the last
     index, unsigned and int32 indices, non-contiguous arrays), pass the compiled check with
-    the same arrays as the field-by-field checks."""
+    the same arrays as the field-by-field checks (into a CheckedScene built without its
+    dataclass __init__: the same fields, still frozen)."""
     for n in (0, 1, 5, 30):
         for scene in random_sequence(n, n, 3, "random"):
             if n:
@@ -154,6 +173,11 @@ def test_scene_check_fast_path_equals_the_field_checks() -> None:
                                 pairs=np.asfortranarray(scene.pairs))]
             for v in variants:
                 fast, slow = check_scene(v), _check_fields(v, tuple(v.ids))
+                assert type(fast) is CheckedScene and fast.ids == slow.ids
+                assert sorted(vars(fast)) == sorted(f.name for f in fields(CheckedScene))
+                with pytest.raises(FrozenInstanceError):
+                    fast.gap_m = slow.gap_m  # type: ignore[misc]
+                np.testing.assert_array_equal(fast.speed_ext, slow.speed_ext)
                 for name in ("speed_mps", "accel_mps2", "lane_index", "xy_m", "controlled",
                              "pairs", "gap_m"):
                     np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
@@ -187,3 +211,78 @@ def test_scene_check_names_the_first_problem(change: dict[str, object], message:
         setattr(scene, key, np.asarray(value))
     with pytest.raises(ValueError, match=message):
         check_scene(scene)
+
+
+def test_speed_moment_sums_follow_blas() -> None:
+    """The dense kernel's masked speed sums are numpy's ``group @ speed`` (OpenBLAS's order) for
+    every size up to past DENSE_MAX: all the row kinds of its kernels (groups of 4, the 2-row
+    and 1-row remainders, the trailing columns) occur."""
+    rng = np.random.default_rng(11)
+    for n in [*range(1, 40), 63, 64, 65, 66, 127, 255, DENSE_MAX, 301]:
+        within = rng.random((n, n)) < 0.6
+        group = within.astype(float)
+        speed = rng.uniform(0.0, 30.0, n) * rng.uniform(0.5, 2.0, n)
+        speed[rng.random(n) < 0.1] = -0.0
+        got = np.array([gemv_sums(within[i], speed, speed * speed, i, n) for i in range(n)])
+        np.testing.assert_array_equal(got[:, 0], group @ speed)
+        np.testing.assert_array_equal(got[:, 1], group @ (speed * speed))
+
+
+def test_scene_ids_cache_still_checks() -> None:
+    """``check_scene`` remembers the last accepted ids: the same ids again give the same tuple;
+    other ids, ids of other types that compare equal and ids that repeat are checked again."""
+    scene = ToyScene(ids=["a", "b"], speed_mps=np.zeros(2), xy_m=np.zeros((2, 2)))
+    first = check_scene(scene).ids
+    assert check_scene(replace(scene, ids=["a", "b"])).ids is first
+    with pytest.raises(ValueError, match=r"scene.ids\[1\] = 'a' repeats scene.ids\[0\]"):
+        check_scene(replace(scene, ids=["a", "a"]))
+    numbered = check_scene(replace(scene, ids=[1, 2]))  # type: ignore[list-item]
+    assert numbered.ids == ("1", "2")
+    floats = check_scene(replace(scene, ids=[1.0, 2.0]))  # type: ignore[list-item]
+    assert floats.ids == ("1.0", "2.0")
+    named = check_scene(replace(scene, ids=list(np.array(["a", "b"]))))
+    assert named.ids == ("a", "b") and all(type(v) is str for v in named.ids)
+
+
+def test_tracker_update_checks_shapes_and_follows_ids() -> None:
+    """The public tracker update names an array of the wrong length (the kernels do not check
+    bounds) and agrees with the reference while ids come, stay, swap places and go."""
+    cfg = AggressivenessConfig()
+    fast, slow = AggressivenessTracker(cfg), ReferenceTracker(cfg)
+    with pytest.raises(ValueError, match="gap_m"):
+        fast.update(["a", "b"], np.ones(2), np.ones(2), np.ones(2), np.ones(3),
+                    np.ones(2, dtype=bool))
+    with pytest.raises(ValueError, match="has_leader"):
+        fast.predicted_accel_mps2(np.ones(2), np.ones(2), np.ones(2), np.ones(1, dtype=bool))
+    rng = np.random.default_rng(4)
+    for ids in (["a"], ["a", "b"], ["b", "a"], ["b", "a"], ["c", "a"], [], ["a", "d"]):
+        h = len(ids)
+        args = (rng.uniform(0.0, 30.0, h), rng.normal(0.0, 1.0, h), rng.normal(0.0, 3.0, h),
+                rng.uniform(0.0, 50.0, h), rng.random(h) < 0.7)
+        assert_close(fast.update(ids, *args), slow.update(ids, *args))
+        assert fast.ids == slow.ids
+        assert_close(fast.log_posterior, slow.log_posterior)
+
+
+def test_weights_below_the_smallest_normal_leave_the_normaliser() -> None:
+    """The posterior update takes exp(u) < 2^-1022 as 0 (libm's slow path): rows with one 1 and
+    many subnormal and tiny normal weights sum (numpy's pairwise order, as the kernel's) to
+    the same bits; and a posterior that concentrates (the same scene step after step, most
+    grid points below exp's normal range) follows the reference."""
+    rng = np.random.default_rng(12)
+    for _ in range(3000):
+        u = rng.uniform(-760.0, -650.0, 216)
+        mixed = rng.random(216) < rng.uniform(0.0, 0.3)
+        u[mixed] = rng.uniform(-60.0, 0.0, int(mixed.sum()))
+        u[rng.integers(216)] = 0.0
+        weights = np.exp(u)
+        assert np.add.reduce(weights) == np.add.reduce(np.where(u >= LOG_MIN_NORMAL, weights,
+                                                                0.0))
+    scene = random_sequence(6, 12, 1, "grid")[0]
+    scene.controlled[:] = False
+    fast, slow = FeatureExtractor(), ReferenceExtractor()
+    for _ in range(150):
+        assert_close(fast.extract(scene), slow.extract(scene))
+        assert_close(fast.tracker.log_posterior, slow.tracker.log_posterior)
+    shifted = fast.tracker.log_posterior - fast.tracker.log_posterior.max(axis=1, keepdims=True)
+    assert np.count_nonzero(shifted < LOG_MIN_NORMAL) > shifted.size // 4
