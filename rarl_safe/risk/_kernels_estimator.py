@@ -1,10 +1,18 @@
-"""Compiled kernels of the estimator's members after the particle filter: the Kalman update,
-the logistic model, the calibration maps and the ensemble (``RiskEstimator._update``).
+"""Compiled kernels of the estimator's step after the features (``RiskEstimator._update``):
+one call per step (:func:`estimator_step`) for the projection, the particle filter
+(``_kernels_particle.pf_step``), the Kalman update, the logistic model, the calibration maps and
+the ensemble, so that a step costs one dispatch instead of a dozen numpy and kernel calls.
 
-The numpy implementation's operations (``tests/risk/reference_estimator.py``) in the same
-order, so the results agree to the last bit. ``tanh`` stays in numpy (its SIMD ``tanh``
-differs from libm's in the last bit), so the members that need it are split into a kernel
-before and one after that call. Comparisons leave a NaN as ``np.maximum`` / ``np.minimum`` do.
+The numpy implementation (``tests/risk/reference_estimator.py``) up to rounding (the tests hold
+them to 1e-12, absolute 1e-15): the projection's dot products are plain loops instead of BLAS,
+libm's ``log`` and ``exp`` instead of numpy's SIMD ones, and two cheaper forms: the sigmoid as
+``1 / (1 + exp(-x))`` instead of ``0.5 (1 + tanh(x / 2))`` and the logit as one ``log`` of
+``p / (1 - p)`` (the same to an absolute 1e-16, the reference's own accuracy for small
+probabilities). Comparisons leave a NaN as ``np.maximum`` / ``np.minimum`` do.
+
+numba's on-disk cache (``cache=True``) is invalidated by a change of this file only: after
+editing ``_kernels_particle.py`` or ``_kernels_sum.py``, whose functions are compiled into
+:func:`estimator_step`, delete ``rarl_safe/risk/__pycache__/_kernels_estimator.*.nb?``.
 """
 
 from __future__ import annotations
@@ -15,9 +23,47 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_particle import pf_step
 from rarl_safe.risk._kernels_sum import pairwise_sum
 
 FloatArray = NDArray[np.float64]
+
+# the estimator's per-parameter constants, packed once (``fused.pack_estimator``)
+E_KF_BASE, E_KF_REVERSION, E_KF_PROCESS_VAR, E_KF_INFORMATION, E_KF_Z = 0, 1, 2, 3, 4
+E_LOGISTIC_Z, E_FLOOR = 5, 6
+E_RUN = 7  # 3 flags (1.0 = run): particle filter, Kalman, logistic
+E_WEIGHT = 10  # 3 normalised ensemble weights
+E_MAP_SCALE = 13  # 3 calibration map scales a
+E_MAP_BIAS = 16  # 3 calibration map biases b
+E_MAPPED = 19  # 3 flags: the member runs and its map is not the identity
+E_SIZE = 22
+
+
+@njit(cache=True, error_model="numpy")
+def _kalman_row(risk: float, var: float, measurement: float, base_rate: float,
+                mean_reversion: float, process_var: float, information: float,
+                z_quantile: float) -> tuple[float, float, float]:  # pragma: no cover
+    """One vehicle's Kalman update: posterior risk (clipped to [0, 1]), variance and the
+    clipped Gaussian upper quantile."""
+    prior = base_rate - risk
+    prior *= mean_reversion
+    prior += risk
+    pv = 1.0 / (var + process_var)
+    pv += information
+    pv = 1.0 / pv
+    p = (measurement - prior * information) * pv
+    p += prior
+    if p < 0.0:
+        p = 0.0
+    if p > 1.0:
+        p = 1.0
+    upper = math.sqrt(pv) * z_quantile
+    upper += p
+    if upper < 0.0:
+        upper = 0.0
+    if upper > 1.0:
+        upper = 1.0
+    return p, pv, upper
 
 
 @njit(cache=True, error_model="numpy")
@@ -28,145 +74,154 @@ def kalman_step(risk: FloatArray, var: FloatArray, measurement: FloatArray, base
     """``KalmanRisk.update_projected``: the posterior risk and variance into ``post`` and
     ``post_var`` (the new state) and mean, variance, clipped upper quantile into ``out``."""
     for i in range(risk.shape[0]):
-        prior = base_rate - risk[i]
-        prior *= mean_reversion
-        prior += risk[i]
-        pv = 1.0 / (var[i] + process_var)
-        pv += information
-        pv = 1.0 / pv
-        p = (measurement[i] - prior * information) * pv
-        p += prior
-        if p < 0.0:
-            p = 0.0
-        if p > 1.0:
-            p = 1.0
+        p, pv, upper = _kalman_row(risk[i], var[i], measurement[i], base_rate, mean_reversion,
+                                   process_var, information, z_quantile)
         post[i] = p
         post_var[i] = pv
         out[0, i] = p
         out[1, i] = pv
-        upper = math.sqrt(pv) * z_quantile
-        upper += p
-        if upper < 0.0:
-            upper = 0.0
-        if upper > 1.0:
-            upper = 1.0
         out[2, i] = upper
 
 
 @njit(cache=True, error_model="numpy")
-def logistic_before_tanh(projected: FloatArray, design: FloatArray, logit_column: int,
-                         z_quantile: float, out: FloatArray) -> None:  # pragma: no cover
-    """The logistic member up to its ``tanh``: ``out[0]`` and ``out[2]`` get half the logit
-    of the mean and of the upper quantile, ``out[1]`` the logit's variance."""
-    n, width = design.shape
-    quad = np.empty(width)
-    first = projected.shape[1] - width  # the covariance factor's columns follow the members'
+def _clip(x: float, low: float, high: float) -> float:  # pragma: no cover - compiled
+    """``x`` clipped to [low, high] (a NaN stays NaN, as with np.maximum / np.minimum)."""
+    if x < low:
+        x = low
+    if x > high:
+        x = high
+    return x
+
+
+@njit(cache=True, error_model="numpy")
+def _sigmoid(x: float) -> float:  # pragma: no cover - compiled
+    """``1 / (1 + exp(-x))`` (for the bounded logits of the members: ``exp`` cannot
+    overflow to a NaN). The numpy version's ``0.5 (1 + tanh(x / 2))`` is the same to an
+    absolute 1e-16; ``exp`` costs a third of ``tanh``."""
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+@njit(cache=True, error_model="numpy")
+def _logit(p: float) -> float:  # pragma: no cover - compiled
+    """``log(p / (1 - p))``: one call instead of ``log(p) - log1p(-p)``, the same to an
+    absolute 1e-16 for p in [1e-6, 1 - 1e-6] (``1 - p`` is exact above 0.5)."""
+    return math.log(p / (1.0 - p))
+
+
+@njit(cache=True, error_model="numpy")
+def _calibrated(mean: float, var: float, upper: float, scale: float, bias: float,
+                floor: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """A member's estimate through its map ``p -> sigmoid(a logit(p) + b)``: mean and upper
+    quantile mapped, the variance by the delta method at the mean, at most ``m (1 - m)``."""
+    q_mean = _clip(mean, floor, 1.0 - floor)
+    q_upper = _clip(upper, floor, 1.0 - floor)
+    mapped = _sigmoid(_logit(q_mean) * scale + bias)
+    mapped_upper = _sigmoid(_logit(q_upper) * scale + bias)
+    slope = scale * mapped
+    slope *= 1.0 - mapped
+    denominator = 1.0 - q_mean
+    denominator *= q_mean
+    slope /= denominator
+    slope *= slope
+    slope *= var
+    bound = mapped * (1.0 - mapped)
+    if slope > bound:
+        slope = bound
+    return mapped, slope, mapped_upper
+
+
+@njit(cache=True, error_model="numpy")
+def estimator_step(pf_c: FloatArray, c: FloatArray, tables: FloatArray, raw: FloatArray,
+                   logit: FloatArray, weight: FloatArray, noise: FloatArray,
+                   kf_risk: FloatArray, kf_var: FloatArray,
+                   out: FloatArray, ess: FloatArray,
+                   resampled: NDArray[np.bool_]) -> int:  # pragma: no cover - compiled
+    """One estimator step from the (N, F) raw features: the members' estimates into
+    ``out[0:3]`` (member; mean, variance, upper quantile; N; zeros for a member not run) and
+    the ensemble's mean, variance and upper quantile into ``out[3]``; the particle filter's
+    state (``logit``, ``weight``, ``ess``, ``resampled``: :func:`pf_step`, with
+    this step's normal draws ``noise``) and the Kalman state (``kf_risk``, ``kf_var``) updated
+    in place. Returns how many particle rows need resampling (``pf_resample``).
+
+    ``tables``: (F + 1 + 2, 3 + F + 1), the projection matrix (its columns: log likelihood
+    ratio, Kalman measurement, logistic logit, the logistic variance's covariance factor),
+    then ``[0, feature mean]`` and ``[1, feature std]`` (``Projection.tables``); ``c``: the
+    ``E_*`` constants, ``pf_c``: the particle filter's."""
+    n, f = raw.shape
+    width = f + 1
+    columns = tables.shape[1]
+    design = np.empty(width)
+    row = np.empty(columns)
+    projected = np.empty((n, 4))  # log LR, Kalman measurement, logit, the logit's variance
+    design[0] = 1.0
     for i in range(n):
-        for j in range(width):
-            quad[j] = projected[i, first + j] * design[i, j]
-        var = pairwise_sum(quad)
-        if var < 0.0:
-            var = 0.0
-        logit = projected[i, logit_column]
-        out[1, i] = var
-        out[0, i] = logit * 0.5
-        upper = math.sqrt(var) * z_quantile
-        upper += logit
-        out[2, i] = upper * 0.5
-
-
-@njit(cache=True, error_model="numpy")
-def logistic_after_tanh(out: FloatArray) -> None:  # pragma: no cover - compiled
-    """The logistic member after ``tanh`` of ``out[0]`` and ``out[2]``: mean, delta-method
-    variance ``(m (1 - m))^2 var`` and upper quantile (at least the mean), in place."""
-    for i in range(out.shape[1]):
-        mean = out[0, i] + 1.0
-        mean *= 0.5
-        upper = out[2, i] + 1.0
-        upper *= 0.5
-        spread = (1.0 - mean) * mean
-        spread *= spread
-        spread *= out[1, i]
-        if upper < mean:
-            upper = mean
-        out[0, i] = mean
-        out[1, i] = spread
-        out[2, i] = upper
-
-
-@njit(cache=True, error_model="numpy")
-def calibration_before_tanh(stacked: FloatArray, mapped: NDArray[np.int64],
-                            scale: FloatArray, bias: FloatArray, floor: float,
-                            q: FloatArray, half_logit: FloatArray) -> None:  # pragma: no cover
-    """The calibration maps up to their ``tanh``: for the ``mapped`` members of ``stacked``
-    (member, statistic, vehicle), the clipped mean and upper quantile into ``q`` (J, 2, N)
-    and half the mapped logit ``a logit(q) + b`` into ``half_logit`` (J, 2, N)."""
-    n = stacked.shape[2]
-    for a in range(mapped.shape[0]):
-        m = mapped[a]
-        for s in range(2):
-            row = 2 * s  # mean, upper quantile
-            for i in range(n):
-                p = stacked[m, row, i]
-                if p < floor:
-                    p = floor
-                if p > 1.0 - floor:
-                    p = 1.0 - floor
-                q[a, s, i] = p
-                v = math.log(p)
-                v -= math.log1p(-p)
-                v *= scale[a]
-                v += bias[a]
-                half_logit[a, s, i] = v * 0.5
-
-
-@njit(cache=True, error_model="numpy")
-def calibrate_and_ensemble(stacked: FloatArray, mapped: NDArray[np.int64], scale: FloatArray,
-                           q: FloatArray, tanh_logit: FloatArray, weights: FloatArray,
-                           total: FloatArray, var_out: FloatArray) -> None:  # pragma: no cover
-    """The calibration maps after ``tanh`` (mapped mean and upper quantile, delta-method
-    variance at most ``m (1 - m)``) written into ``stacked``, then the ensemble: the clipped
-    weighted mean and upper quantile into ``total`` (2, N), the mixture variance into
-    ``var_out``."""
-    n = stacked.shape[2]
-    for a in range(mapped.shape[0]):
-        m = mapped[a]
-        for i in range(n):
-            mean = tanh_logit[a, 0, i] + 1.0
-            mean *= 0.5
-            upper = tanh_logit[a, 1, i] + 1.0
-            upper *= 0.5
-            q_mean = q[a, 0, i]
-            slope = scale[a] * mean
-            slope *= 1.0 - mean
-            denominator = 1.0 - q_mean
-            denominator *= q_mean
-            slope /= denominator
-            slope *= slope
-            slope *= stacked[m, 1, i]
-            bound = mean * (1.0 - mean)
-            if slope > bound:
-                slope = bound
-            stacked[m, 0, i] = mean
-            stacked[m, 1, i] = slope
-            stacked[m, 2, i] = upper
-    w0, w1, w2 = weights[0], weights[1], weights[2]
+        for j in range(f):
+            design[j + 1] = (raw[i, j] - tables[width, j + 1]) / tables[width + 1, j + 1]
+        # [1, z] @ matrix, every column's sum in the order of j (the columns side by side:
+        # independent sums, not one chain of dependent additions)
+        for col in range(columns):
+            row[col] = design[0] * tables[0, col]
+        for j in range(1, width):
+            for col in range(columns):
+                row[col] += design[j] * tables[j, col]
+        for col in range(3):
+            projected[i, col] = row[col]
+        for j in range(width):  # the quadratic form [1, z] Cov [1, z]^T, a numpy row sum
+            design[j] *= row[3 + j]
+        projected[i, 3] = pairwise_sum(design)
+        design[0] = 1.0
+    count = 0
+    if c[E_RUN] != 0.0:
+        count = pf_step(pf_c, projected[:, 0].copy(), logit, weight, noise, out[0], ess,
+                        resampled)
+    else:
+        out[0] = 0.0
+    run_kalman, run_logistic = c[E_RUN + 1] != 0.0, c[E_RUN + 2] != 0.0
+    floor = c[E_FLOOR]
+    w0, w1, w2 = c[E_WEIGHT], c[E_WEIGHT + 1], c[E_WEIGHT + 2]
     for i in range(n):
-        s0 = stacked[0, 0, i] * stacked[0, 0, i] + stacked[0, 1, i]
-        s1 = stacked[1, 0, i] * stacked[1, 0, i] + stacked[1, 1, i]
-        s2 = stacked[2, 0, i] * stacked[2, 0, i] + stacked[2, 1, i]
+        if run_kalman:
+            p, pv, upper = _kalman_row(kf_risk[i], kf_var[i], projected[i, 1], c[E_KF_BASE],
+                                       c[E_KF_REVERSION], c[E_KF_PROCESS_VAR],
+                                       c[E_KF_INFORMATION], c[E_KF_Z])
+            kf_risk[i] = p
+            kf_var[i] = pv
+            out[1, 0, i], out[1, 1, i], out[1, 2, i] = p, pv, upper
+        else:
+            out[1, 0, i], out[1, 1, i], out[1, 2, i] = 0.0, 0.0, 0.0
+        if run_logistic:
+            logit_i = projected[i, 2]
+            var = projected[i, 3]
+            if var < 0.0:
+                var = 0.0
+            mean = _sigmoid(logit_i)
+            upper = _sigmoid(math.sqrt(var) * c[E_LOGISTIC_Z] + logit_i)
+            spread = (1.0 - mean) * mean
+            spread *= spread
+            spread *= var
+            if upper < mean:
+                upper = mean
+            out[2, 0, i], out[2, 1, i], out[2, 2, i] = mean, spread, upper
+        else:
+            out[2, 0, i], out[2, 1, i], out[2, 2, i] = 0.0, 0.0, 0.0
+        for m in range(3):
+            if c[E_MAPPED + m] != 0.0:
+                out[m, 0, i], out[m, 1, i], out[m, 2, i] = _calibrated(
+                    out[m, 0, i], out[m, 1, i], out[m, 2, i], c[E_MAP_SCALE + m],
+                    c[E_MAP_BIAS + m], floor)
+        # the ensemble: clipped weighted mean and upper quantile, mixture variance
+        s0 = out[0, 0, i] * out[0, 0, i] + out[0, 1, i]
+        s1 = out[1, 0, i] * out[1, 0, i] + out[1, 1, i]
+        s2 = out[2, 0, i] * out[2, 0, i] + out[2, 1, i]
         s0 *= w0
         s1 *= w1
         s2 *= w2
-        for s in range(2):
-            t = stacked[0, 2 * s, i] * w0 + stacked[1, 2 * s, i] * w1
-            t += stacked[2, 2 * s, i] * w2
-            if t < 0.0:
-                t = 0.0
-            if t > 1.0:
-                t = 1.0
-            total[s, i] = t
-        mean = total[0, i]
+        mean = out[0, 0, i] * w0 + out[1, 0, i] * w1
+        mean += out[2, 0, i] * w2
+        mean = _clip(mean, 0.0, 1.0)
+        upper = out[0, 2, i] * w0 + out[1, 2, i] * w1
+        upper += out[2, 2, i] * w2
+        upper = _clip(upper, 0.0, 1.0)
         var = s0 + s1
         var += s2
         var -= mean * mean
@@ -175,42 +230,5 @@ def calibrate_and_ensemble(stacked: FloatArray, mapped: NDArray[np.int64], scale
         bound = mean * (1.0 - mean)
         if var > bound:
             var = bound
-        var_out[i] = var
-
-
-@njit(cache=True, error_model="numpy")
-def standardise_into(raw: FloatArray, mean: FloatArray, std: FloatArray,
-                     design: FloatArray) -> None:  # pragma: no cover - compiled
-    """``design[:, 1:] = (raw - mean) / std`` (the design matrix's first column is 1)."""
-    n, f = raw.shape
-    for i in range(n):
-        for j in range(f):
-            design[i, j + 1] = (raw[i, j] - mean[j]) / std[j]
-
-
-@njit(cache=True, error_model="numpy")
-def members_before_tanh(run_kalman: bool, run_logistic: bool, risk: FloatArray,
-                        var: FloatArray, projected: FloatArray, design: FloatArray,
-                        kalman_column: int, logistic_column: int, base_rate: float,
-                        mean_reversion: float, process_var: float, information: float,
-                        kalman_z: float, logistic_z: float, post: FloatArray,
-                        post_var: FloatArray, stacked: FloatArray) -> None:  # pragma: no cover
-    """The estimator's Kalman update (:func:`kalman_step` into ``stacked[1]``, the new state
-    into ``post`` and ``post_var``) and the logistic member up to its ``tanh``
-    (:func:`logistic_before_tanh` into ``stacked[2]``), each when it runs."""
-    if run_kalman:
-        kalman_step(risk, var, projected[:, kalman_column], base_rate, mean_reversion,
-                    process_var, information, kalman_z, post, post_var, stacked[1])
-    if run_logistic:
-        logistic_before_tanh(projected, design, logistic_column, logistic_z, stacked[2])
-
-
-@njit(cache=True, error_model="numpy")
-def members_after_tanh(run_logistic: bool, stacked: FloatArray, mapped: NDArray[np.int64],
-                       scale: FloatArray, bias: FloatArray, floor: float, q: FloatArray,
-                       half_logit: FloatArray) -> None:  # pragma: no cover - compiled
-    """The logistic member after its ``tanh`` (:func:`logistic_after_tanh`), then the
-    calibration maps up to theirs (:func:`calibration_before_tanh`)."""
-    if run_logistic:
-        logistic_after_tanh(stacked[2])
-    calibration_before_tanh(stacked, mapped, scale, bias, floor, q, half_logit)
+        out[3, 0, i], out[3, 1, i], out[3, 2, i] = mean, var, upper
+    return count

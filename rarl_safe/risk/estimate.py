@@ -56,6 +56,39 @@ class RiskEstimate:
         return self.statistic(self.shield_statistic)
 
 
+_new = object.__new__
+
+
+def model_estimate(mean: FloatArray, variance: FloatArray,
+                   upper_quantile: FloatArray) -> ModelEstimate:
+    """``ModelEstimate(mean, variance, upper_quantile)`` for the estimator's per-step path: the
+    frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (~1 us per
+    object at 20 vehicles, a few per step); the fields go into the instance dict directly (the
+    class has no ``__post_init__``, so the object is the same)."""
+    est = _new(ModelEstimate)
+    fields = est.__dict__
+    fields["mean"] = mean
+    fields["variance"] = variance
+    fields["upper_quantile"] = upper_quantile
+    return est
+
+
+def risk_estimate(ids: tuple[str, ...], mean: FloatArray, variance: FloatArray,
+                  upper_quantile: FloatArray, members: dict[str, ModelEstimate],
+                  shield_statistic: str) -> RiskEstimate:
+    """``RiskEstimate(...)`` as :func:`model_estimate` (``shield_statistic`` must be one of
+    ``STATISTICS``: the callers pass a validated config's)."""
+    est = _new(RiskEstimate)
+    fields = est.__dict__
+    fields["ids"] = ids
+    fields["mean"] = mean
+    fields["variance"] = variance
+    fields["upper_quantile"] = upper_quantile
+    fields["members"] = members
+    fields["shield_statistic"] = shield_statistic
+    return est
+
+
 def member_buffer(out: FloatArray | None, n: int) -> FloatArray:
     """The (3, N) array a member writes its mean, variance and upper quantile into: ``out``
     when given (its shape checked: the compiled kernels do not check bounds), else a new one."""

@@ -19,10 +19,11 @@ from the conflict class with probability ``q = r lambda / (r lambda + 1 - r)``, 
 quantity that labels can calibrate; :meth:`ParticleFilter.latent_estimate` summarises ``r``.
 The prior's logit location is chosen so that the prior mean of ``r`` is the base rate.
 
-All randomness comes from the one ``np.random.Generator`` given to the filter. The step's
-arithmetic runs in compiled kernels (``_kernels_particle``); the draws and the argsort stay in
-numpy, and the results equal the numpy version's (``tests/risk/reference_estimator.py``) bit
-for bit.
+All randomness comes from the one ``np.random.Generator`` given to the filter: per step the
+(N, K) normals of the transition, then one uniform per resampled row. The step's arithmetic
+runs in one compiled kernel (``_kernels_particle.pf_step``, also called inside the
+estimator's step) and the resampling in a second one, only in steps that resample. The results
+equal the numpy version's (``tests/risk/reference_estimator.py``) to rounding.
 """
 
 from __future__ import annotations
@@ -34,9 +35,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rarl_safe.risk._kernels_particle import (
-    pf_predict,
+    P_ALPHA,
+    P_BOUND,
+    P_ESS_THRESHOLD,
+    P_ESS_UNIFORM,
+    P_KEEP,
+    P_LR_BOUND,
+    P_PULL,
+    P_QUANTILE,
+    P_SIZE,
+    P_WALK_STD,
     pf_resample,
-    pf_weigh,
+    pf_step,
     systematic_indices,
 )
 from rarl_safe.risk.config import ParticleFilterConfig
@@ -123,14 +133,20 @@ class ParticleFilter:
         """(N,) effective sample size of each vehicle after the last update, before resampling."""
         self.resampled = np.zeros(0, dtype=bool)
         """(N,) which vehicles were resampled in the last update."""
-        # per-config constants of every step
-        self._keep = 1.0 - theta
-        self._pull = theta * self.prior_logit
-        self._ess_threshold = cfg.ess_fraction * k
-        self._slot_uniform = self._uniform_slot(k)
-        self._ess_uniform = self._uniform_ess(k)
-        self._noise_buffer: FloatArray | None = None
-        self._shifted_buffers: tuple[FloatArray, FloatArray] | None = None
+        self._noise = np.zeros((0, k))  # the step's normal draws, reused while N is unchanged
+        # per-config constants of every step, packed for the kernel
+        consts = np.zeros(P_SIZE)
+        consts[P_KEEP] = 1.0 - theta
+        consts[P_PULL] = theta * self.prior_logit
+        consts[P_WALK_STD] = cfg.walk_std
+        consts[P_BOUND] = cfg.logit_bound
+        consts[P_LR_BOUND] = cfg.log_likelihood_ratio_bound
+        consts[P_ALPHA] = evidence_weight
+        consts[P_QUANTILE] = quantile
+        consts[P_ESS_THRESHOLD] = cfg.ess_fraction * k
+        consts[P_ESS_UNIFORM] = self._uniform_ess(k)
+        self.consts = consts
+        """The ``_kernels_particle.P_*`` constants of :func:`pf_step`."""
 
     def _draw_prior(self, rows: int) -> FloatArray:
         z = self.prior_logit + self.prior_logit_std * self.rng.standard_normal(
@@ -139,32 +155,40 @@ class ParticleFilter:
 
     def _realign(self, ids: Sequence[str]) -> None:
         kept_new, kept_old, fresh = realign(self.ids, ids)
-        k = self.cfg.n_particles
-        logit = np.empty((len(ids), k))
-        weight = np.empty((len(ids), k))
+        n, k = len(ids), self.cfg.n_particles
+        logit = np.empty((n, k))
+        weight = np.empty((n, k))
         logit[kept_new] = self.logit[kept_old]
         weight[kept_new] = self.weight[kept_old]
         logit[fresh] = self._draw_prior(fresh.size)
         weight[fresh] = 1.0 / k
         self.ids, self.logit, self.weight = tuple(ids), logit, weight
+        if self._noise.shape[0] != n:
+            self._noise = np.empty((n, k))
+            self.ess = np.zeros(n)
+            self.resampled = np.zeros(n, dtype=bool)
 
-    def _noise(self, n: int) -> FloatArray:
-        """The (N, K) buffer of the step's normal draws, reused while N is unchanged (never
-        part of the state)."""
-        got = self._noise_buffer
-        if got is None or got.shape[0] != n:
-            got = np.empty((n, self.cfg.n_particles))
-            self._noise_buffer = got
-        return got
+    def follow(self, ids: Sequence[str]) -> None:
+        """Realign the state to ``ids`` (``update`` and ``draw`` do when the ids change):
+        vehicles that stay keep their particles, new ones draw their prior particles."""
+        self._realign(ids)
 
-    def _scratch_shifted(self, n: int) -> tuple[FloatArray, FloatArray]:
-        """(N, K) ``z + log lambda`` and (N,) clipped ``log lambda`` buffers, reused while N
-        is unchanged (never part of the state)."""
-        got = self._shifted_buffers
-        if got is None or got[1].shape[0] != n:
-            got = (np.empty((n, self.cfg.n_particles)), np.empty(n))
-            self._shifted_buffers = got
-        return got
+    def draw(self, ids: Sequence[str]) -> FloatArray:
+        """Realign the state to ``ids`` (when they changed; new vehicles draw their prior
+        particles) and draw the step's (N, K) normals, the same as
+        ``standard_normal((N, K))``, into the reused buffer it returns."""
+        if ids is not self.ids and tuple(ids) != self.ids:
+            self._realign(ids)
+        noise = self._noise
+        self.rng.standard_normal(out=noise)
+        return noise
+
+    def resample(self, count: int) -> None:
+        """Systematic resampling of the ``count`` rows flagged in :attr:`resampled` (one
+        uniform each, drawn only when some row resamples)."""
+        if count:
+            pf_resample(self.logit, self.weight, self.resampled,
+                        self.rng.random(count))
 
     def update(self, ids: Sequence[str], log_lr: FloatArray,
                out: FloatArray | None = None) -> ModelEstimate:
@@ -172,55 +196,17 @@ class ParticleFilter:
 
         ``out``: an optional (3, N) array that receives the estimate's mean, variance and upper
         quantile (the estimate's arrays are then its rows)."""
-        cfg = self.cfg
-        if ids is not self.ids and tuple(ids) != self.ids:
-            self._realign(ids)
-        n, k = self.logit.shape
-        noise = self._noise(n)
-        self.rng.standard_normal(out=noise)  # the same draws as standard_normal((n, k))
-        inv_k = 1.0 / k
-        log_lr = np.asarray(log_lr, dtype=float)
+        noise = self.draw(ids)
+        n = noise.shape[0]
+        log_lr = np.ascontiguousarray(log_lr, dtype=float)
         # the kernels do not check bounds: shapes are checked here
         if log_lr.shape != (n,):
             raise ValueError(f"log_lr must have shape ({n},) (one per vehicle), got "
                              f"{log_lr.shape}")
         out = member_buffer(out, n)
-        z = np.empty((n, k))  # the new logits (state: a fresh array)
-        shifted, lr = self._scratch_shifted(n)
-        pf_predict(self.logit, noise, log_lr, self._keep, self._pull,
-                   cfg.walk_std, cfg.logit_bound, cfg.log_likelihood_ratio_bound, z, shifted,
-                   lr)
-        if (self.evidence_weight == 0.0 and math.isfinite(float(lr.sum()))
-                and not np.count_nonzero(self.weight != inv_k)):
-            # alpha = 0 with uniform weights: the weights stay exactly 1/k (log, max, exp and
-            # normalisation give 1/k back), so only the summary is computed
-            w = self.weight
-            uniform = uniform_summary(shifted, w, self._slot_uniform)
-            out[0], out[1], out[2] = uniform.mean, uniform.variance, uniform.upper_quantile
-            self.ess = np.full(n, self._ess_uniform)
-            self.resampled = self.ess < self._ess_threshold
-            count = int(np.count_nonzero(self.resampled))
-        else:
-            # numpy's argsort (sigmoid is monotone: sort the logits): tied logits, common at
-            # the clip bound, keep numpy's order, so the quantile's cumulative sum is the same
-            order = shifted.argsort(axis=1)
-            w = np.empty((n, k))
-            self.ess = np.empty(n)
-            self.resampled = np.empty(n, dtype=bool)
-            count = pf_weigh(self.weight, z, shifted, lr, order, self.evidence_weight,
-                             self.quantile, self._ess_threshold, w, out, self.ess,
-                             self.resampled)
-        self.logit, self.weight = z, w
-        if count:
-            rows = self.resampled.nonzero()[0]
-            pf_resample(z, w, rows, self.rng.random(count))  # one uniform per row
+        self.resample(pf_step(self.consts, log_lr, self.logit, self.weight, noise,
+                              out, self.ess, self.resampled))
         return ModelEstimate(mean=out[0], variance=out[1], upper_quantile=out[2])
-
-    def _uniform_slot(self, k: int) -> int:
-        """The sorted slot of the upper quantile under uniform weights (as in
-        :func:`weighted_summary`: the first slot whose cumulative weight reaches the level)."""
-        cumulative = np.cumsum(np.full((1, k), 1.0 / k), axis=1)
-        return int(min(int((cumulative < self.quantile).sum()), k - 1))
 
     def _uniform_ess(self, k: int) -> float:
         """``1 / sum w^2`` of a row of uniform weights, summed as the (N, K) rows are."""
@@ -266,18 +252,6 @@ def _summary_sorted(order: NDArray[np.int64], risk: FloatArray, weight: FloatArr
     slot = np.add.reduce(cumulative < quantile, axis=1)
     np.minimum(slot, k - 1, out=slot)
     upper = risk.take(order[rows, slot], out=out[2])
-    return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
-
-
-def uniform_summary(logit: FloatArray, weight: FloatArray, slot: int) -> ModelEstimate:
-    """:func:`weighted_summary` for rows of equal weights: the quantile is the ``slot``-th
-    smallest logit of each row, whatever the order (no argsort, no cumulative sum)."""
-    risk = sigmoid(logit)
-    weighted = weight * risk
-    mean = weighted.sum(axis=1)
-    weighted *= risk
-    var = np.maximum(weighted.sum(axis=1) - mean * mean, 0.0)
-    upper = sigmoid(np.sort(logit, axis=1)[:, slot])
     return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
 
 

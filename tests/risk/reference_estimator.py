@@ -1,6 +1,6 @@
 """The numpy implementation of the estimator's step after the features, as it was before the
 compiled kernels (``rarl_safe/risk/_kernels_estimator.py``): the reference the kernels are
-tested against (``tests/risk/test_kernels_estimator.py``). Test code only.
+tested against (``tests/risk/test_kernels_estimator.py``, to rounding). Test code only.
 
 :func:`reference_update` runs ``RiskEstimator._update`` this way on an estimator's own state
 (its particle filter, Kalman filter and random generator), so two estimators built alike can
@@ -15,12 +15,13 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_particle import P_ESS_THRESHOLD, P_ESS_UNIFORM, P_KEEP, P_PULL
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
 from rarl_safe.risk.estimator import RiskEstimator
-from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF, MemberMaps
+from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF
 from rarl_safe.risk.kalman import KalmanRisk
-from rarl_safe.risk.particle import ParticleFilter, uniform_summary
+from rarl_safe.risk.particle import ParticleFilter, sigmoid
 
 FloatArray = NDArray[np.float64]
 
@@ -44,6 +45,25 @@ def reference_systematic_resample(weight: FloatArray,
         local -= np.arange(rows)[:, None] * k
     np.maximum(local, 0, out=local)
     return np.asarray(np.minimum(local, k - 1, out=local), dtype=np.int64)
+
+
+def uniform_summary(logit: FloatArray, weight: FloatArray, slot: int) -> ModelEstimate:
+    """The weighted summary for rows of equal weights: the quantile is the ``slot``-th
+    smallest logit of each row."""
+    risk = sigmoid(logit)
+    weighted = weight * risk
+    mean = weighted.sum(axis=1)
+    weighted *= risk
+    var = np.maximum(weighted.sum(axis=1) - mean * mean, 0.0)
+    upper = sigmoid(np.sort(logit, axis=1)[:, slot])
+    return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
+
+
+def uniform_slot(k: int, quantile: float) -> int:
+    """The sorted slot of the upper quantile under uniform weights (the first slot whose
+    cumulative weight reaches the level)."""
+    cumulative = np.cumsum(np.full((1, k), 1.0 / k), axis=1)
+    return int(min(int((cumulative < quantile).sum()), k - 1))
 
 
 def _summary_sorted(order: NDArray[np.int64], risk: FloatArray, weight: FloatArray,
@@ -73,8 +93,8 @@ def reference_particle_update(pf: ParticleFilter, ids: Sequence[str], log_lr: Fl
     n, k = pf.logit.shape
     noise = pf.rng.standard_normal((n, k))
     bound = cfg.logit_bound
-    z = np.multiply(pf.logit, pf._keep)
-    z += pf._pull
+    z = np.multiply(pf.logit, pf.consts[P_KEEP])
+    z += pf.consts[P_PULL]
     noise *= cfg.walk_std
     z += noise
     np.minimum(np.maximum(z, -bound, out=z), bound, out=z)
@@ -86,9 +106,9 @@ def reference_particle_update(pf: ParticleFilter, ids: Sequence[str], log_lr: Fl
     if (pf.evidence_weight == 0.0 and math.isfinite(float(lr_flat.sum()))
             and not np.count_nonzero(pf.weight != inv_k)):
         w = pf.weight
-        est = uniform_summary(z + lr, w, pf._slot_uniform)
+        est = uniform_summary(z + lr, w, uniform_slot(k, pf.quantile))
         out[0], out[1], out[2] = est.mean, est.variance, est.upper_quantile
-        pf.ess = np.full(n, pf._ess_uniform)
+        pf.ess = np.full(n, pf.consts[P_ESS_UNIFORM])
     else:
         weight = pf.weight
         if not float(np.minimum.reduce(weight, axis=None, initial=1.0)) > 0.0:
@@ -113,7 +133,7 @@ def reference_particle_update(pf: ParticleFilter, ids: Sequence[str], log_lr: Fl
         _summary_sorted(order, pair[1], w, pf.quantile, out)
         pf.ess = np.divide(1.0, np.add.reduce(w * w, axis=1))
     pf.logit, pf.weight = z, w
-    pf.resampled = pf.ess < pf._ess_threshold
+    pf.resampled = pf.ess < pf.consts[P_ESS_THRESHOLD]
     rows = pf.resampled.nonzero()[0]
     if rows.size:
         keep = reference_systematic_resample(w[rows], pf.rng)
@@ -148,7 +168,7 @@ def reference_kalman_update(kf: KalmanRisk, ids: Sequence[str], measurement: Flo
 
 def reference_logistic(projected: FloatArray, design: FloatArray, z_quantile: float,
                        out: FloatArray) -> None:
-    """``fused.logistic_member`` in numpy."""
+    """The estimator's logistic member in numpy."""
     logit = projected[:, LOGISTIC]
     quad = projected[:, 3:] * design
     var = np.add.reduce(quad, axis=1)
@@ -170,25 +190,28 @@ def reference_logistic(projected: FloatArray, design: FloatArray, z_quantile: fl
     np.maximum(upper, mean, out=upper)
 
 
-def reference_calibrate_and_combine(maps: MemberMaps, stacked: FloatArray,
+def reference_calibrate_and_combine(maps: FloatArray, run: list[bool], stacked: FloatArray,
                                     weights: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``MemberMaps.calibrate_and_combine`` in numpy: ``stacked`` calibrated in place; returns
-    the clipped ensemble (mean, upper quantile) as (2, N) and its variance."""
-    if maps.mapped:
-        block = maps._mapped_index
+    """The estimator's calibration maps (``maps``: (3, 2) ``[a, b]`` per member, applied to the
+    members that ``run`` unless the identity) and ensemble in numpy: ``stacked`` calibrated in
+    place; returns the clipped ensemble (mean, upper quantile) as (2, N) and its variance."""
+    chosen = [k for k in range(3) if run[k] and not (maps[k, 0] == 1.0 and maps[k, 1] == 0.0)]
+    if chosen:
+        block = np.asarray(chosen, dtype=np.int64)
+        scale, bias = maps[block, 0], maps[block, 1]
         raw = stacked[block, ::2]
         q = np.maximum(raw, PROB_FLOOR)
         np.minimum(q, 1.0 - PROB_FLOOR, out=q)
         mapped = np.log(q)
         mapped -= np.log1p(-q)
-        mapped *= maps._scale_flat[:, None, None]
-        mapped += maps._bias_flat[:, None, None]
+        mapped *= scale[:, None, None]
+        mapped += bias[:, None, None]
         mapped *= 0.5
         np.tanh(mapped, out=mapped)
         mapped += 1.0
         mapped *= 0.5
         mean, q_mean = mapped[:, 0], q[:, 0]
-        slope = maps._scale_flat[:, None] * mean
+        slope = scale[:, None] * mean
         slope *= 1.0 - mean
         denominator = 1.0 - q_mean
         denominator *= q_mean
@@ -214,15 +237,17 @@ def reference_calibrate_and_combine(maps: MemberMaps, stacked: FloatArray,
     return total, var
 
 
-def reference_update(est: RiskEstimator, ids: tuple[str, ...], raw: FloatArray) -> RiskEstimate:
-    """``RiskEstimator._update`` in numpy, on ``est``'s state."""
+def reference_update(est: RiskEstimator, ids: tuple[str, ...], raw: FloatArray,
+                     raw_particle: FloatArray | None = None) -> RiskEstimate:
+    """``RiskEstimator._update`` in numpy, on ``est``'s state; ``raw_particle``, when given,
+    a (3, N) array that receives the particle filter's estimate before its calibration map."""
     projection = est._projection
     design = np.empty((raw.shape[0], raw.shape[1] + 1))
     design[:, 0] = 1.0
     z = design[:, 1:]
     np.subtract(raw, projection.mean, out=z)
     z /= projection.std
-    projected = est._projection.apply(design)
+    projected = design @ projection.matrix
     run = est._run
     stacked = np.zeros((3, 3, len(ids)))
     if run[0]:
@@ -231,7 +256,10 @@ def reference_update(est: RiskEstimator, ids: tuple[str, ...], raw: FloatArray) 
         reference_kalman_update(est.kalman, ids, projected[:, KALMAN], stacked[1])
     if run[2]:
         reference_logistic(projected, design, est._z_quantile, stacked[2])
-    total, var = reference_calibrate_and_combine(est._maps, stacked, est._weights)
+    if raw_particle is not None:
+        raw_particle[...] = stacked[0]
+    total, var = reference_calibrate_and_combine(
+        np.asarray(est.params.member_calibration, dtype=float), run, stacked, est._weights)
     members = {MODEL_NAMES[k]: ModelEstimate(mean=stacked[k, 0], variance=stacked[k, 1],
                                              upper_quantile=stacked[k, 2])
                for k in range(3) if run[k]}

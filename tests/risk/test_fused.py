@@ -1,20 +1,44 @@
-"""The estimator's fused per-step arithmetic equals the members' own update functions."""
+"""The estimator's one compiled step equals the members' own update functions composed:
+the projection's columns, the particle filter, ``KalmanRisk.update``, ``logistic_estimate``,
+``calibrate`` and ``combine_weighted`` (to rounding)."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from rarl_safe.risk import EnsembleConfig, RiskConfig, load_default_params
+from rarl_safe.risk import RiskConfig, RiskEstimator, RiskParams, load_default_params
 from rarl_safe.risk.calibration import calibrate
-from rarl_safe.risk.estimate import ModelEstimate, combine_weighted, normal_quantile
-from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF, MemberMaps, Projection, logistic_member
+from rarl_safe.risk.config import EnsembleConfig
+from rarl_safe.risk.estimate import ModelEstimate, combine_weighted
+from rarl_safe.risk.fused import KALMAN, PF, Projection
 from rarl_safe.risk.kalman import KalmanRisk
-from rarl_safe.risk.logistic import logistic_estimate
-from rarl_safe.risk.particle import weighted_summary
+from rarl_safe.risk.logistic import logistic_estimate, with_intercept
+from rarl_safe.risk.particle import ParticleFilter, weighted_summary
+from tests.risk.helpers import synthetic_params
+from tests.risk.reference_estimator import reference_particle_update
 
 
-def test_projection_kalman_and_logistic_match_the_members() -> None:
+def test_projection_columns_are_the_members_linear_terms() -> None:
+    params = load_default_params()
+    rng = np.random.default_rng(0)
+    raw = np.abs(rng.normal(0.0, 5.0, (30, params.feature_mean.shape[0])))
+    kalman = KalmanRisk(RiskConfig().kalman, params, 0.9)
+    proj = Projection(params, kalman.weighted_slope, kalman.offset)
+    z = params.standardise(raw)
+    projected = with_intercept(z) @ proj.matrix
+    np.testing.assert_allclose(projected[:, PF], params.log_likelihood_ratio(z), rtol=1e-12,
+                               atol=1e-12)
+    tables = proj.tables()
+    width = proj.matrix.shape[0]
+    np.testing.assert_array_equal(tables[:width], proj.matrix)
+    np.testing.assert_array_equal(tables[width, 1:width], params.feature_mean)
+    np.testing.assert_array_equal(tables[width + 1, 1:width], params.feature_std)
+
+
+def test_update_projected_equals_the_kalman_update() -> None:
     params = load_default_params()
     rng = np.random.default_rng(0)
     raw = np.abs(rng.normal(0.0, 5.0, (30, params.feature_mean.shape[0])))
@@ -22,11 +46,7 @@ def test_projection_kalman_and_logistic_match_the_members() -> None:
     slow, fast = (KalmanRisk(cfg.kalman, params, 0.9) for _ in range(2))
     proj = Projection(params, fast.weighted_slope, fast.offset)
     z = params.standardise(raw)
-    design = proj.design(raw)
-    np.testing.assert_allclose(design[:, 1:], z, rtol=0, atol=0)
-    projected = proj.apply(design)
-    np.testing.assert_allclose(projected[:, PF], params.log_likelihood_ratio(z), rtol=1e-12,
-                               atol=1e-12)
+    projected = with_intercept(z) @ proj.matrix
     ids = [f"v{i}" for i in range(30)]
     for step in range(5):  # the state carries over (and vehicles change at step 3)
         if step == 3:
@@ -36,30 +56,55 @@ def test_projection_kalman_and_logistic_match_the_members() -> None:
         for name in ("mean", "variance", "upper_quantile"):
             np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-12,
                                        atol=1e-15)
-    want = logistic_estimate(params, z, 0.9)
-    got = logistic_member(projected, design, normal_quantile(0.9))
-    assert projected[:, LOGISTIC].shape == (30,)
-    for name in ("mean", "variance", "upper_quantile"):
-        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-12,
-                                   atol=1e-15)
 
 
-def test_member_maps_equal_calibrate_one_by_one() -> None:
+def composed_step(params: RiskParams, cfg: RiskConfig, steps: int) -> None:
+    """The estimator against the members' functions composed, on features drawn around the
+    training mean (posteriors away from 0 and 1, where every statistic is well conditioned),
+    with vehicles arriving and leaving."""
     rng = np.random.default_rng(1)
-    maps = np.array([[0.55, -2.66], [1.0, 0.0], [0.27, -3.3]])
-    members: list[ModelEstimate | None] = []
-    for _ in range(3):
-        mean = rng.uniform(0.0, 1.0, 12)
-        members.append(ModelEstimate(mean=mean, variance=rng.uniform(0.0, 0.01, 12),
-                                     upper_quantile=np.minimum(mean + 0.1, 1.0)))
-    got = MemberMaps(maps, [True, True, True]).apply(members)
-    for k, est in enumerate(members):
-        assert est is not None
-        want = calibrate(est, float(maps[k, 0]), float(maps[k, 1]))
-        out = got[k]
-        assert out is not None
+    est = RiskEstimator(params, np.random.default_rng(5), cfg)
+    quantile = cfg.ensemble.quantile
+    pf = ParticleFilter(cfg.particle, params.base_rate, quantile, np.random.default_rng(5),
+                        params.particle_evidence_weight)
+    kf = KalmanRisk(cfg.kalman, params, quantile)
+    maps = np.asarray(params.member_calibration, dtype=float)
+    ids = [f"v{i}" for i in range(12)]
+    for step in range(steps):
+        if step % 4 == 3:
+            ids = [*ids[1:], f"new{step}"]
+        raw = np.abs(params.feature_mean + params.feature_std * rng.normal(0.0, 1.0, (12, 8)))
+        got = est.update_features(ids, raw)
+        z = params.standardise(raw)
+        pf_out = np.empty((3, len(ids)))
+        reference_particle_update(pf, ids, params.log_likelihood_ratio(z), pf_out)
+        members: list[ModelEstimate | None] = [
+            ModelEstimate(mean=pf_out[0], variance=pf_out[1], upper_quantile=pf_out[2]),
+            kf.update(ids, z), logistic_estimate(params, z, quantile)]
+        members = [None if not est._run[k] or m is None else calibrate(m, *maps[k])
+                   for k, m in enumerate(members)]
+        want = combine_weighted(tuple(ids), members, est._weights, cfg.ensemble)
         for name in ("mean", "variance", "upper_quantile"):
-            np.testing.assert_array_equal(getattr(out, name), getattr(want, name))
+            np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-12,
+                                       atol=1e-15)
+        assert got.members.keys() == want.members.keys()
+        for key, member in want.members.items():
+            for name in ("mean", "variance", "upper_quantile"):
+                np.testing.assert_allclose(getattr(got.members[key], name),
+                                           getattr(member, name), rtol=1e-12, atol=1e-15,
+                                           err_msg=f"{key}.{name}")
+
+
+@pytest.mark.parametrize("which", ["shipped", "synthetic-evidence", "weighted-only"])
+def test_estimator_step_equals_the_members_composed(which: str) -> None:
+    params, cfg = load_default_params(), RiskConfig()
+    if which == "synthetic-evidence":
+        params = replace(synthetic_params(), particle_evidence_weight=0.5,
+                         member_calibration=np.array([[0.55, -2.66], [1.0, 0.0],
+                                                      [0.27, -3.3]]))
+    if which == "weighted-only":
+        cfg = RiskConfig(ensemble=EnsembleConfig(update_unweighted_members=False))
+    composed_step(params, cfg, 12)
 
 
 def test_weighted_summary_quantile_is_the_weighted_order_statistic() -> None:
@@ -71,38 +116,3 @@ def test_weighted_summary_quantile_is_the_weighted_order_statistic() -> None:
     np.testing.assert_allclose(est.upper_quantile, 1.0 / (1.0 + np.exp(-np.array([1.0, 0.5]))))
     r = 1.0 / (1.0 + np.exp(-logit))
     np.testing.assert_allclose(est.mean, (weight * r).sum(axis=1))
-
-
-@pytest.mark.parametrize("maps, run", [
-    ([[0.55, -2.66], [0.27, -3.3], [1.0, 0.0]], [True, True, True]),  # mapped rows 0, 1
-    ([[0.55, -2.66], [1.0, 0.0], [0.27, -3.3]], [True, True, True]),  # rows 0, 2: no view
-    ([[0.55, -2.66], [0.27, -3.3], [1.0, 0.0]], [False, True, True]),  # one member not run
-    ([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]], [True, True, True]),  # nothing mapped
-])
-def test_calibrate_and_combine_in_place_equals_apply_then_combine(
-        maps: list[list[float]], run: list[bool]) -> None:
-    rng = np.random.default_rng(2)
-    n = 9
-    table = np.asarray(maps)
-    weights = np.array([0.2, 0.5, 0.3])
-    stacked = np.zeros((3, 3, n))
-    members: list[ModelEstimate | None] = [None, None, None]
-    for k in range(3):
-        if run[k]:
-            stacked[k, 0] = rng.uniform(0.0, 1.0, n)
-            stacked[k, 1] = rng.uniform(0.0, 0.01, n)
-            stacked[k, 2] = np.minimum(stacked[k, 0] + 0.1, 1.0)
-            members[k] = ModelEstimate(mean=stacked[k, 0], variance=stacked[k, 1],
-                                       upper_quantile=stacked[k, 2])
-    copies = [None if m is None else ModelEstimate(m.mean.copy(), m.variance.copy(),
-                                                   m.upper_quantile.copy()) for m in members]
-    ids = tuple(f"v{i}" for i in range(n))
-    maps_ = MemberMaps(table, run)
-    want = combine_weighted(ids, maps_.apply(copies), weights, EnsembleConfig())
-    got = maps_.calibrate_and_combine(ids, stacked, members, weights, EnsembleConfig())
-    for name in ("mean", "variance", "upper_quantile"):
-        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
-    assert got.members.keys() == want.members.keys()
-    for key, est in want.members.items():
-        for name in ("mean", "variance", "upper_quantile"):
-            np.testing.assert_array_equal(getattr(got.members[key], name), getattr(est, name))

@@ -1,6 +1,9 @@
-"""The estimator's compiled kernels equal the numpy reference (``reference_estimator.py``) bit
-for bit: sums, resampling, the whole step on scene sequences, and the decisions at exact ties
-(ESS at the threshold, cumulative weight at the quantile, tied logits at the clip bound)."""
+"""The estimator's compiled kernels against the numpy reference (``reference_estimator.py``):
+sums and resampling bit for bit, the whole step on scene sequences to rounding (relative 1e-12,
+absolute 1e-15: libm's and the kernels' own ``exp``, ``tanh`` and sums, the quantile's own
+selection), the decisions at exact ties exactly (ESS at the threshold, cumulative weight at
+the quantile, tied logits at the clip bound), and each step's estimate still valid after the
+next step."""
 
 from __future__ import annotations
 
@@ -11,7 +14,9 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import RiskConfig, RiskEstimator, RiskParams, load_default_params
+from rarl_safe.risk._kernels_particle import exp_neg_into, weighted_upper
 from rarl_safe.risk._kernels_sum import pairwise_sum
+from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.config import EnsembleConfig, ParticleFilterConfig
 from rarl_safe.risk.particle import ParticleFilter, systematic_resample
 from rarl_safe.risk.scene import RiskScene, check_scene
@@ -22,6 +27,58 @@ from tests.risk.reference_estimator import (
     reference_update,
 )
 from tests.risk.test_fast_path import scene_sequence
+
+RTOL, ATOL = 1e-12, 1e-15
+LARGEST: dict[str, float] = {}
+"""The largest differences seen per comparison (:func:`record`)."""
+
+
+def close(got: np.ndarray, want: np.ndarray, what: str) -> None:
+    """``got`` equals ``want`` to rounding; records the largest relative difference."""
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=ATOL, err_msg=what)
+    record(got, want, what)
+
+
+def record(got: np.ndarray, want: np.ndarray, what: str) -> None:
+    """The largest relative difference where ``|want| >= 1e-3`` (below, the absolute
+    tolerance decides) and the largest absolute one."""
+    diff = np.abs(np.asarray(got, dtype=float) - want)
+    big = np.abs(want) >= ATOL / RTOL
+    if np.any(big):
+        rel = float(np.max(diff[big] / np.abs(want[big])))
+        LARGEST[what] = max(LARGEST.get(what, 0.0), rel)
+    if diff.size:
+        key = f"{what} (absolute)"
+        LARGEST[key] = max(LARGEST.get(key, 0.0), float(np.max(diff)))
+
+
+def cancellation(mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """The rounding error of a variance computed as ``E[r^2] - mean^2`` (both
+    implementations): a few ulp of ``E[r^2]``. A posterior squeezed against risk 1 has a
+    variance far below it (the reference's own value is noise there), so the particle filter's
+    variance is compared to this absolute tolerance besides the relative one."""
+    return 16.0 * np.finfo(float).eps * (mean * mean + var)
+
+
+def close_var(got: np.ndarray, want: np.ndarray, bound: np.ndarray, what: str) -> None:
+    """A variance to rounding: relative 1e-12, or within the cancellation ``bound``."""
+    excess = np.abs(got - want) - (RTOL * np.abs(want) + ATOL + bound)
+    assert np.all(excess <= 0.0), (what, got, want, bound)
+    record(got, np.asarray(want, dtype=float), what)
+
+
+def particle_var_bound(est: RiskEstimator, raw: np.ndarray, mapped_mean: np.ndarray,
+                       ) -> np.ndarray:
+    """:func:`cancellation` of the particle filter's raw estimate ``raw`` (3, N), through its
+    calibration map's delta method (``variance * slope^2``) when it has one."""
+    bound = cancellation(raw[0], raw[1])
+    scale, bias = np.asarray(est.params.member_calibration, dtype=float)[0]
+    if scale == 1.0 and bias == 0.0:
+        return bound
+    q = np.clip(raw[0], PROB_FLOOR, 1.0 - PROB_FLOOR)
+    slope = scale * mapped_mean * (1.0 - mapped_mean) / (q * (1.0 - q))
+    return np.asarray(bound * slope * slope)
 
 
 def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
@@ -66,25 +123,38 @@ def test_systematic_resample_equals_reference(rows: int) -> None:
 
 def step_both(a: RiskEstimator, b: RiskEstimator, scenes: Sequence[RiskScene]) -> None:
     """Step ``a`` through the kernels and ``b`` through the reference; every output, every
-    member and the filters' state must agree bit for bit."""
+    member and the filters' state must agree to rounding, the resampled rows exactly."""
     for scene in scenes:
         checked = check_scene(scene)
         raw = a.extractor.extract(checked).copy()
         b.extractor.extract(check_scene(scene))  # keeps b's extractor state in step
         got = a._update(checked.ids, raw.copy())
-        want = reference_update(b, checked.ids, raw.copy())
+        raw_particle = np.zeros((3, len(checked.ids)))
+        want = reference_update(b, checked.ids, raw.copy(), raw_particle)
         assert got.ids == want.ids
-        for field in ("mean", "variance", "upper_quantile"):
-            assert same_bits(getattr(got, field), getattr(want, field)), field
+        bound = np.zeros(len(checked.ids))
+        if a._run[0]:
+            bound = particle_var_bound(b, raw_particle, want.members["particle"].mean)
+        for field in ("mean", "upper_quantile"):
+            close(getattr(got, field), getattr(want, field), f"ensemble.{field}")
+        close_var(got.variance, want.variance, a._weights[0] * bound, "ensemble.variance")
         assert sorted(got.members) == sorted(want.members)
         for name, member in got.members.items():
             for field in ("mean", "variance", "upper_quantile"):
-                assert same_bits(getattr(member, field), getattr(want.members[name], field)), (
-                    name, field)
+                if name == "particle" and field == "variance":
+                    close_var(member.variance, want.members[name].variance, bound,
+                              "particle.variance")
+                else:
+                    close(getattr(member, field), getattr(want.members[name], field),
+                          f"{name}.{field}")
         pa, pb = a.particle, b.particle
-        for field in ("logit", "weight", "ess", "resampled"):
-            assert same_bits(getattr(pa, field), getattr(pb, field)), field
-        assert same_bits(a.kalman.risk, b.kalman.risk) and same_bits(a.kalman.var, b.kalman.var)
+        if a._run[0]:
+            for field in ("logit", "weight", "ess"):
+                close(getattr(pa, field), getattr(pb, field), f"particle state {field}")
+            np.testing.assert_array_equal(pa.resampled, pb.resampled)
+        if a._run[1]:
+            close(a.kalman.risk, b.kalman.risk, "kalman state risk")
+            close(a.kalman.var, b.kalman.var, "kalman state var")
 
 
 def twin(params: RiskParams, cfg: RiskConfig | None = None,
@@ -127,9 +197,11 @@ def compare_filters(a: ParticleFilter, b: ParticleFilter, ids: list[str],
     want = np.empty((3, len(ids)))
     a.update(ids, log_lr, out=got)
     reference_particle_update(b, ids, log_lr, want)
-    assert same_bits(got, want)
-    for field in ("logit", "weight", "ess", "resampled"):
-        assert same_bits(getattr(a, field), getattr(b, field)), field
+    close(got[::2], want[::2], "particle filter alone")
+    close_var(got[1], want[1], cancellation(want[0], want[1]), "particle filter alone var")
+    for field in ("logit", "weight", "ess"):
+        close(getattr(a, field), getattr(b, field), f"particle filter alone {field}")
+    np.testing.assert_array_equal(a.resampled, b.resampled)
     return a.resampled
 
 
@@ -157,7 +229,16 @@ def test_cumulative_weight_exactly_at_the_quantile() -> None:
     for pf in (a, b):
         pf.update(ids, np.zeros(1))
         pf.weight[:] = [0.25, 0.25, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0]
-    compare_filters(a, b, ids, np.zeros(1))
+    got = np.empty((3, 1))
+    a.update(ids, np.zeros(1), out=got)
+    want = np.empty((3, 1))
+    reference_particle_update(b, ids, np.zeros(1), want)
+    # the weighted particles in logit order: the running weight reaches 0.75 exactly at the
+    # third; the quantile is that particle's risk (the next one's in neither implementation)
+    logits = np.sort(a.logit[0, :4])
+    expected = 1.0 / (1.0 + np.exp(-logits))
+    assert np.min(np.abs(np.diff(expected))) > 1e-6  # neighbours differ far beyond rounding
+    np.testing.assert_allclose([got[2, 0], want[2, 0]], expected[2], rtol=1e-14)
 
 
 def test_tied_logits_at_the_clip_bound() -> None:
@@ -228,3 +309,76 @@ def test_wrong_shapes_raise_before_the_kernels() -> None:
         est.kalman.update_projected(["a"], np.zeros(2))
     with pytest.raises(ValueError, match="weight"):
         systematic_resample(np.full(4, 0.25), np.random.default_rng(0))
+
+
+def test_own_exp_is_libms_to_two_ulp() -> None:
+    """The vectorised ``exp(-x)`` of the particle weights, over the logits' whole range."""
+    x = np.concatenate([np.linspace(-700.0, 700.0, 200001), np.array([0.0, -0.0, 1e-300]),
+                        np.random.default_rng(0).normal(0.0, 4.0, 10000)])
+    got = np.empty_like(x)
+    exp_neg_into(x, got, np.empty_like(x))
+    want = np.exp(-x)
+    assert np.max(np.abs(got - want) / want) <= 4.5e-16
+
+
+def sorted_quantile(risk: np.ndarray, w: np.ndarray, level: float) -> float:
+    """The numpy version's weighted upper quantile: the first sorted slot whose running
+    weight reaches the level."""
+    order = np.argsort(risk, kind="stable")
+    slot = min(int(np.count_nonzero(np.cumsum(w[order]) < level)), risk.size - 1)
+    return float(risk[order[slot]])
+
+
+def test_weighted_quantile_selection_equals_the_sorted_running_sum() -> None:
+    """Random rows, rows with ties, a heavy particle below the mean (every particle a
+    candidate), a level beyond the total weight, weights in powers of two hitting the level
+    exactly."""
+    rng = np.random.default_rng(4)
+    key, key_weight = np.empty(64), np.empty(64)
+    cases = []
+    for _ in range(300):
+        k = int(rng.integers(1, 65))
+        risk = rng.random(k) ** 3
+        if rng.random() < 0.3:
+            risk = np.round(risk, 1)  # ties
+        w = rng.random(k) ** 4
+        cases.append((risk, w / w.sum(), float(rng.choice([0.5, 0.9, 0.99]))))
+    heavy = np.linspace(0.1, 0.9, 16)
+    w = np.full(16, 0.05 / 15)
+    w[0] = 0.95
+    cases.append((heavy, w, 0.9))
+    cases.append((heavy, np.full(16, 1.0 / 16), 1.0 + 1e-9))
+    cases.append((np.linspace(0.1, 0.8, 8), np.array([0.25] * 4 + [0.0] * 4), 0.75))
+    for risk, w, level in cases:
+        mean = float(w @ risk)
+        got = weighted_upper(risk, w, level, mean, key, key_weight)
+        assert got == sorted_quantile(risk, w, level), (risk, w, level)
+
+
+def test_each_estimate_stays_valid_after_the_next_step() -> None:
+    est = RiskEstimator(load_default_params(), np.random.default_rng(0))
+    scenes = scene_sequence(8, 4, seed=1)
+    first = est.update(scenes[0])
+    copies = {name: getattr(first, name).copy() for name in ("mean", "variance",
+                                                             "upper_quantile")}
+    members = {(m, f): getattr(e, f).copy() for m, e in first.members.items()
+               for f in ("mean", "variance", "upper_quantile")}
+    for scene in scenes[1:]:
+        est.update(scene)
+    for name, value in copies.items():
+        np.testing.assert_array_equal(getattr(first, name), value)
+    for (m, f), value in members.items():
+        np.testing.assert_array_equal(getattr(first.members[m], f), value)
+
+
+def test_update_features_takes_any_layout() -> None:
+    """Fortran-ordered or strided features give the C-ordered ones' estimate."""
+    params = load_default_params()
+    a, b = twin(params)
+    scene = scene_sequence(6, 1, seed=2)[0]
+    raw = a.extractor.extract(check_scene(scene)).copy()
+    ids = [f"v{i}" for i in range(raw.shape[0])]
+    got = a.update_features(ids, np.asfortranarray(raw))
+    want = b.update_features(ids, raw)
+    for name in ("mean", "variance", "upper_quantile"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
