@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_blas import fma, gemv_sums
+from rarl_safe.risk._kernels_blas import fma
 from rarl_safe.risk._kernels_idm import SCORE, STATE_EXTRA, update_humans
 
 FloatArray = NDArray[np.float64]
@@ -195,7 +195,6 @@ def _neighbourhood(xy: Any, lane: Any, score: Any, speed: Any, radius_m: float,
         if lane[i] + 1 > n_lanes:
             n_lanes = lane[i] + 1
     seen = np.zeros(n_lanes, dtype=np.bool_)
-    group = np.empty(n, dtype=np.bool_)  # row i of the reference's 0/1 neighbourhood matrix
     # vehicle i's neighbours, packed (contiguous for the occlusion loop)
     nb_d = np.empty(n)
     nb_x = np.empty(n)
@@ -206,12 +205,15 @@ def _neighbourhood(xy: Any, lane: Any, score: Any, speed: Any, radius_m: float,
         m = 0
         lanes = 0
         total = 0.0
+        first = 0.0  # the sums of the speeds and of their squares over i and its neighbours
+        second = 0.0
         best = 0.0
         for k in range(n):
             d = dist[i, k]
             if d <= radius_m:
-                group[k] = True
                 total += 1.0
+                first += speed[k]
+                second += speed_sq[k]
                 if not seen[lane[k]]:
                     seen[lane[k]] = True
                     lanes += 1
@@ -223,11 +225,8 @@ def _neighbourhood(xy: Any, lane: Any, score: Any, speed: Any, radius_m: float,
                     m += 1
                     if score[k] > best:
                         best = score[k]
-            else:
-                group[k] = False
         count = total - 1.0
         out[i, 3] = count / window_km / lanes
-        first, second = gemv_sums(group, speed, speed_sq, i, n)  # in the reference's order
         mean = first / total
         var = second / total
         var -= mean * mean

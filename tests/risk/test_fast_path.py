@@ -160,8 +160,9 @@ def direct_neighbourhood(scene: ToyScene, cfg: FeatureConfig, score: np.ndarray)
 
 @pytest.mark.parametrize("layout", ["random", "grid", "stacked"])
 def test_dense_neighbourhood_equals_the_direct_formulation(layout: str) -> None:
-    """Bit for bit, also with exact ties: equal distances and bearings on a grid, vehicles on
-    the same spot, neighbours exactly at the radius and at the sensor range."""
+    """Density, occlusion and neighbour aggressiveness bit for bit (the speed variance to
+    rounding), also with exact ties: equal distances and bearings on a grid, vehicles on the
+    same spot, neighbours exactly at the radius and at the sensor range."""
     rng = np.random.default_rng(5)
     cfg = FeatureConfig()
     for n in (1, 2, 7, 20, DENSE_MAX):
@@ -177,4 +178,8 @@ def test_dense_neighbourhood_equals_the_direct_formulation(layout: str) -> None:
         out = np.full((n, len(FEATURE_NAMES)), np.nan)
         dense_neighbourhood(check_scene(scene), cfg, score, out)
         got = out[:, [DENSITY, SPEED_VAR, OCCLUDED, AGGRESSIVE]]
-        np.testing.assert_array_equal(got, direct_neighbourhood(scene, cfg, score))
+        want = direct_neighbourhood(scene, cfg, score)
+        # the decisions and counts exactly; the speed variance's sums (plain running sums in
+        # the kernel, BLAS products here) to rounding
+        np.testing.assert_array_equal(got[:, [0, 2, 3]], want[:, [0, 2, 3]])
+        np.testing.assert_allclose(got[:, 1], want[:, 1], rtol=1e-12, atol=1e-9)

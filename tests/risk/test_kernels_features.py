@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import FeatureConfig, FeatureExtractor
-from rarl_safe.risk._kernels_blas import gemv_sums
 from rarl_safe.risk._kernels_idm import LOG_MIN_NORMAL
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig
@@ -211,21 +210,6 @@ def test_scene_check_names_the_first_problem(change: dict[str, object], message:
         setattr(scene, key, np.asarray(value))
     with pytest.raises(ValueError, match=message):
         check_scene(scene)
-
-
-def test_speed_moment_sums_follow_blas() -> None:
-    """The dense kernel's masked speed sums are numpy's ``group @ speed`` (OpenBLAS's order) for
-    every size up to past DENSE_MAX: all the row kinds of its kernels (groups of 4, the 2-row
-    and 1-row remainders, the trailing columns) occur."""
-    rng = np.random.default_rng(11)
-    for n in [*range(1, 40), 63, 64, 65, 66, 127, 255, DENSE_MAX, 301]:
-        within = rng.random((n, n)) < 0.6
-        group = within.astype(float)
-        speed = rng.uniform(0.0, 30.0, n) * rng.uniform(0.5, 2.0, n)
-        speed[rng.random(n) < 0.1] = -0.0
-        got = np.array([gemv_sums(within[i], speed, speed * speed, i, n) for i in range(n)])
-        np.testing.assert_array_equal(got[:, 0], group @ speed)
-        np.testing.assert_array_equal(got[:, 1], group @ (speed * speed))
 
 
 def test_scene_ids_cache_still_checks() -> None:
