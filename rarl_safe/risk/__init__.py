@@ -1,6 +1,9 @@
 """Bayesian risk estimation per vehicle (docs/risk.md): features, particle filter, Kalman
-update, calibrated logistic model and their ensemble. Imports numpy only (no torch, no SUMO)."""
+update, calibrated logistic model and their ensemble. Imports numpy and numba (no torch, no
+SUMO)."""
 
+# first: importing it removes stale compiled kernels before any is loaded (see the module)
+import rarl_safe.risk._kernel_cache  # noqa: F401
 from rarl_safe.risk.config import (
     AggressivenessConfig,
     EnsembleConfig,
