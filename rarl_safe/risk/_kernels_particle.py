@@ -8,8 +8,8 @@ last bit: libm's ``exp``, ``sigmoid(z + log lambda)`` from ``exp(-z)`` times ``e
 sum, which follows the filter's own sort (ties, common at the clip bound, in another order than
 numpy's argsort). Row sums are numpy's pairwise summation, ``np.power``'s scalar-exponent
 shortcuts are kept, and the resampling is numpy's ``searchsorted`` step by step, so that the
-same weights give the same particles. The random draws stay in numpy (the callers pass them in:
-a ``np.random.Generator`` costs ~20 us to unbox per call), so the seeded sequence is unchanged.
+same weights give the same particles. The random draws are made before the call
+and passed in (``_kernels_normal``; a ``np.random.Generator`` costs ~20 us to unbox per call).
 Comparisons leave a NaN as ``np.maximum`` / ``np.minimum`` do, although every input is finite.
 """
 

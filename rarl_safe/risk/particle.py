@@ -20,10 +20,12 @@ quantity that labels can calibrate; :meth:`ParticleFilter.latent_estimate` summa
 The prior's logit location is chosen so that the prior mean of ``r`` is the base rate.
 
 All randomness comes from the one ``np.random.Generator`` given to the filter: per step the
-(N, K) normals of the transition, then one uniform per resampled row. The step's arithmetic
-runs in one compiled kernel (``_kernels_particle.pf_step``, also called inside the
-estimator's step) and the resampling in a second one, only in steps that resample. The results
-equal the numpy version's (``tests/risk/reference_estimator.py``) to rounding.
+(N, K) normals of the transition (a compiled ziggurat on its bit generator's raw words,
+``_kernels_normal``: about two thirds of the cost of ``standard_normal`` at this size), then
+one uniform per resampled row. The step's arithmetic runs in one compiled kernel
+(``_kernels_particle.pf_step``, also called inside the estimator's step) and the resampling in
+a second one, only in steps that resample. The results equal the numpy version's
+(``tests/risk/reference_estimator.py``) to rounding.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_normal import standard_normal_into
 from rarl_safe.risk._kernels_particle import (
     P_ALPHA,
     P_BOUND,
@@ -134,6 +137,7 @@ class ParticleFilter:
         self.resampled = np.zeros(0, dtype=bool)
         """(N,) which vehicles were resampled in the last update."""
         self._noise = np.zeros((0, k))  # the step's normal draws, reused while N is unchanged
+        self._noise_flat = self._noise.reshape(-1)
         # per-config constants of every step, packed for the kernel
         consts = np.zeros(P_SIZE)
         consts[P_KEEP] = 1.0 - theta
@@ -149,8 +153,8 @@ class ParticleFilter:
         """The ``_kernels_particle.P_*`` constants of :func:`pf_step`."""
 
     def _draw_prior(self, rows: int) -> FloatArray:
-        z = self.prior_logit + self.prior_logit_std * self.rng.standard_normal(
-            (rows, self.cfg.n_particles))
+        z = standard_normal_into(self.rng, np.empty(rows * self.cfg.n_particles))
+        z = self.prior_logit + self.prior_logit_std * z.reshape(rows, self.cfg.n_particles)
         return np.asarray(np.clip(z, -self.cfg.logit_bound, self.cfg.logit_bound))
 
     def _realign(self, ids: Sequence[str]) -> None:
@@ -165,6 +169,7 @@ class ParticleFilter:
         self.ids, self.logit, self.weight = tuple(ids), logit, weight
         if self._noise.shape[0] != n:
             self._noise = np.empty((n, k))
+            self._noise_flat = self._noise.reshape(-1)  # a view: the normals' one layout
             self.ess = np.zeros(n)
             self.resampled = np.zeros(n, dtype=bool)
 
@@ -175,13 +180,12 @@ class ParticleFilter:
 
     def draw(self, ids: Sequence[str]) -> FloatArray:
         """Realign the state to ``ids`` (when they changed; new vehicles draw their prior
-        particles) and draw the step's (N, K) normals, the same as
-        ``standard_normal((N, K))``, into the reused buffer it returns."""
+        particles) and draw the step's (N, K) standard normals (``_kernels_normal``) into
+        the reused buffer it returns."""
         if ids is not self.ids and tuple(ids) != self.ids:
             self._realign(ids)
-        noise = self._noise
-        self.rng.standard_normal(out=noise)
-        return noise
+        standard_normal_into(self.rng, self._noise_flat)
+        return self._noise
 
     def resample(self, count: int) -> None:
         """Systematic resampling of the ``count`` rows flagged in :attr:`resampled` (one

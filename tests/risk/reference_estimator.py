@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk._kernels_normal import standard_normal_into
 from rarl_safe.risk._kernels_particle import P_ESS_THRESHOLD, P_ESS_UNIFORM, P_KEEP, P_PULL
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
@@ -91,7 +92,7 @@ def reference_particle_update(pf: ParticleFilter, ids: Sequence[str], log_lr: Fl
     if ids is not pf.ids and tuple(ids) != pf.ids:
         pf._realign(ids)
     n, k = pf.logit.shape
-    noise = pf.rng.standard_normal((n, k))
+    noise = standard_normal_into(pf.rng, np.empty(n * k)).reshape(n, k)  # the filter's draws
     bound = cfg.logit_bound
     z = np.multiply(pf.logit, pf.consts[P_KEEP])
     z += pf.consts[P_PULL]
