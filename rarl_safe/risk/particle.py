@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_normal import standard_normal_into
+from rarl_safe.risk._kernels_normal import fill_normals, standard_normal_into
 from rarl_safe.risk._kernels_particle import (
     P_ALPHA,
     P_BOUND,
@@ -184,7 +184,7 @@ class ParticleFilter:
         the reused buffer it returns."""
         if ids is not self.ids and tuple(ids) != self.ids:
             self._realign(ids)
-        standard_normal_into(self.rng, self._noise_flat)
+        fill_normals(self.rng, self._noise_flat)  # the filter's own contiguous buffer
         return self._noise
 
     def resample(self, count: int) -> None:

@@ -51,7 +51,7 @@ def test_tail_draws_are_the_truncated_normal() -> None:
     """The tail routine alone, from plenty of words: beyond ``r`` its draws follow the normal
     conditioned on exceeding ``r`` (an accepted exponential excess without the rejection test
     would not)."""
-    raw = np.random.default_rng(5).bit_generator.random_raw(400_000)
+    raw = np.random.default_rng(5).bit_generator.random_raw(200_000).view(np.uint32)
     got: list[float] = []
     p = 0
     while len(got) < 60_000:
@@ -98,3 +98,32 @@ def test_cut_draws_continue_in_a_new_chunk(monkeypatch: pytest.MonkeyPatch) -> N
 def test_bad_buffer_is_named(bad: np.ndarray) -> None:
     with pytest.raises(ValueError, match="out must be a 1-d C-contiguous float64 array"):
         standard_normal_into(np.random.default_rng(0), bad)
+
+
+def test_particle_filter_agrees_in_distribution_with_numpy_normals() -> None:
+    """End to end: over 40 seeds, the particle member's posterior means with these normals and
+    with ``rng.standard_normal`` agree step by step and vehicle by vehicle within 4 standard
+    errors of their difference (only the source of the normals differs)."""
+    from rarl_safe.risk import RiskEstimator, load_default_params
+    from tests.risk.test_fast_path import scene_sequence
+
+    params = load_default_params()
+    scenes = scene_sequence(12, 15, seed=12)
+
+    def means(seed: int, numpy_normals: bool) -> np.ndarray:
+        est = RiskEstimator(params, np.random.default_rng(seed))
+        pf = est.particle
+        if numpy_normals:
+            def draw(ids: tuple[str, ...]) -> np.ndarray:
+                if ids is not pf.ids and tuple(ids) != pf.ids:
+                    pf.follow(ids)
+                pf.rng.standard_normal(out=pf._noise)
+                return pf._noise
+            pf.draw = draw  # type: ignore[method-assign]
+        return np.concatenate([est.update(s).members["particle"].mean for s in scenes])
+
+    ours = np.array([means(s, False) for s in range(40)])
+    theirs = np.array([means(s, True) for s in range(40)])
+    se = np.sqrt((ours.var(axis=0) + theirs.var(axis=0)) / 40.0)
+    z = np.abs(ours.mean(axis=0) - theirs.mean(axis=0)) / np.maximum(se, 1e-12)
+    assert z.max() < 4.0
