@@ -135,8 +135,9 @@ def fill_normals(rng: np.random.Generator, out: FloatArray) -> FloatArray:
     bits = _bits(rng)
     while filled < size:
         missing = size - filled
-        # ~1.4 % of draws take one or two more words: the margin is ~5 sd above the mean;
-        # each 64-bit word is two 32-bit ones
+        # a few % of draws take more words (wedge tests, tail tries, fresh starts): with this
+        # margin about 1 % of fills of 20 x 64 need a second chunk (measured), which costs
+        # less on average than a wider margin; each 64-bit word is two 32-bit ones
         half = bits.random_raw((missing + missing // 64 + 24 + 1) // 2).view(np.uint32)
         filled = ziggurat_fill(half, out, filled, TABLES)
     return out
