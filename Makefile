@@ -25,7 +25,7 @@ demo: setup
 
 lint: setup
 	$(BIN)/ruff check rarl_safe solvers scenarios tests benchmarks
-	$(BIN)/mypy rarl_safe solvers scenarios benchmarks
+	$(BIN)/mypy rarl_safe solvers scenarios benchmarks tests
 	$(BIN)/lint-imports
 
 test: lint

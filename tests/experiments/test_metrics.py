@@ -59,7 +59,7 @@ def test_stability_is_sample_variance_of_the_second_half() -> None:
 
 
 def test_run_metrics_from_a_result() -> None:
-    result = {
+    result: dict[str, Any] = {
         "spec": {"total_env_steps": 400},
         "evaluations": [
             _evaluation(400, return_mean=-10.0, collisions_total=3, collisions_at_fault=1,

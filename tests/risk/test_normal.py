@@ -5,6 +5,7 @@ every layer's share; seeded; the chunked drawing continues a draw cut short exac
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pytest
@@ -114,12 +115,12 @@ def test_particle_filter_agrees_in_distribution_with_numpy_normals() -> None:
         est = RiskEstimator(params, np.random.default_rng(seed))
         pf = est.particle
         if numpy_normals:
-            def draw(ids: tuple[str, ...]) -> np.ndarray:
+            def draw(ids: Sequence[str]) -> np.ndarray:
                 if ids is not pf.ids and tuple(ids) != pf.ids:
                     pf.follow(ids)
                 pf.rng.standard_normal(out=pf._noise)
                 return pf._noise
-            pf.draw = draw  # type: ignore[method-assign]
+            setattr(pf, "draw", draw)  # noqa: B010 (a method replaced on one instance)
         return np.concatenate([est.update(s).members["particle"].mean for s in scenes])
 
     ours = np.array([means(s, False) for s in range(40)])

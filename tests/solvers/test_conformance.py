@@ -12,9 +12,13 @@ import functools
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from random_qp import infeasible_qps, random_feasible_qp, random_feasible_qp_with_point
 
 from solvers import QPProblem, Solution, SolveStatus, available_backends, make_solver
+from tests.solvers.random_qp import (
+    infeasible_qps,
+    random_feasible_qp,
+    random_feasible_qp_with_point,
+)
 
 BACKENDS = sorted(n for n, info in available_backends().items() if info.status == "available")
 # Backends whose status tells primal infeasibility apart from other failures.

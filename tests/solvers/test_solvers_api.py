@@ -40,7 +40,7 @@ def _small() -> dict[str, object]:
 def test_problem_canonicalises_and_copies() -> None:
     """P and A become sorted float64 csc; the caller's arrays are not aliased."""
     fields = _small()
-    fields["A"] = sp.csr_matrix(fields["A"])  # type: ignore[arg-type]
+    fields["A"] = sp.csr_matrix(fields["A"])
     q = fields["q"]
     problem = QPProblem(**fields)  # type: ignore[arg-type]
     assert isinstance(problem.A, sp.csc_matrix) and problem.A.has_sorted_indices
@@ -70,11 +70,11 @@ def test_problem_matrix_errors() -> None:
     A = fields["A"].copy()  # type: ignore[attr-defined]
     A.data[2] = np.nan
     with pytest.raises(ValueError, match=r"A\[2\] \(entry \(\d, \d\)\) is NaN"):
-        QPProblem(**{**fields, "A": A})  # type: ignore[arg-type]
+        QPProblem(**{**fields, "A": A})
     with pytest.raises(ValueError, match="P: expected shape"):
-        QPProblem(**{**fields, "P": sp.csc_matrix(np.eye(2))})  # type: ignore[arg-type]
+        QPProblem(**{**fields, "P": sp.csc_matrix(np.eye(2))})
     with pytest.raises(ValueError, match="not symmetric"):
-        QPProblem(**{**fields, "P": sp.csc_matrix(np.triu(np.ones((3, 3))))})  # type: ignore[arg-type]
+        QPProblem(**{**fields, "P": sp.csc_matrix(np.triu(np.ones((3, 3))))})
     with pytest.raises(ValueError, match=r"l: expected shape \(2,\)"):
         QPProblem(**{**fields, "l": np.zeros(3)})  # type: ignore[arg-type]
 
@@ -184,7 +184,7 @@ def test_violating_solved_answer_becomes_inaccurate() -> None:
     assert ok.dual_residual == pytest.approx(1.0)  # |P x + q|_inf with zero duals
     solver.solve(warm_start=True)
     assert solver.warm_seen[-1] is not None
-    np.testing.assert_array_equal(solver.warm_seen[-1][0], ok.x)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(solver.warm_seen[-1][0], ok.x)
     solver.solve(warm_start=False)
     assert solver.warm_seen[-1] is None
 
@@ -205,7 +205,7 @@ def test_settings_and_lifecycle_errors() -> None:
 def test_update_rejects_asymmetric_P_data() -> None:
     """P_data must keep P symmetric (full storage)."""
     P = sp.csc_matrix(np.array([[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 1.0]]))
-    problem = QPProblem(**{**_small(), "P": P})  # type: ignore[arg-type]
+    problem = QPProblem(**{**_small(), "P": P})
     solver = _FakeSolver(np.zeros(3))
     solver.setup(problem)
     data = problem.P.data.copy()
