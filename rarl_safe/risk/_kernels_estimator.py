@@ -10,9 +10,9 @@ libm's ``log`` and ``exp`` instead of numpy's SIMD ones, and two cheaper forms: 
 ``p / (1 - p)`` (the same to an absolute 1e-16, the reference's own accuracy for small
 probabilities). Comparisons leave a NaN as ``np.maximum`` / ``np.minimum`` do.
 
-numba's on-disk cache (``cache=True``) is invalidated by a change of this file only: after
-editing ``_kernels_particle.py`` or ``_kernels_sum.py``, whose functions are compiled into
-:func:`estimator_step`, delete ``rarl_safe/risk/__pycache__/_kernels_estimator.*.nb?``.
+numba's on-disk cache (``cache=True``) checks this file only, while the functions of
+``_kernels_particle.py`` and ``_kernels_sum.py`` are compiled into :func:`estimator_step`:
+``_kernel_cache`` removes the kernels' cache when any kernel file changes.
 """
 
 from __future__ import annotations

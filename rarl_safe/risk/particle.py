@@ -82,22 +82,6 @@ def mixture_log_likelihood(risk: FloatArray, log_lr: FloatArray) -> FloatArray:
     return np.asarray(np.log1p(risk * np.expm1(log_lr)))
 
 
-_ROW_OFFSETS: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
-
-
-def _row_offsets(n: int, k: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """``arange(n)`` and ``arange(n)[:, None] * k`` (flat index of each row's first slot),
-    cached per shape: they are the same every step."""
-    got = _ROW_OFFSETS.get((n, k))
-    if got is None:
-        rows = np.arange(n)
-        got = (rows, rows[:, None] * k)
-        if len(_ROW_OFFSETS) > 256:  # shapes of a long run vary: keep the cache bounded
-            _ROW_OFFSETS.clear()
-        _ROW_OFFSETS[(n, k)] = got
-    return got
-
-
 def systematic_resample(weight: FloatArray, rng: np.random.Generator) -> NDArray[np.int64]:
     """(R, K) indices of the particles each row keeps, by systematic resampling (one uniform
     per row); weights must be normalised per row."""
@@ -223,40 +207,26 @@ class ParticleFilter:
 
 
 def weighted_summary(logit: FloatArray, weight: FloatArray, quantile: float) -> ModelEstimate:
-    """Mean, variance and upper quantile of ``sigmoid(logit)`` under per-row weights."""
-    return _summary_over(np.array(logit, dtype=float), weight, quantile)
-
-
-def _summary_over(risk: FloatArray, weight: FloatArray, quantile: float) -> ModelEstimate:
-    """:func:`weighted_summary` of the logits ``risk``, writing their sigmoid over them."""
-    order = risk.argsort(axis=1)  # sigmoid is monotone: sort the logits
-    return _summary_sorted(order, _sigmoid_inplace(risk), weight, quantile)
-
-
-def _summary_sorted(order: NDArray[np.int64], risk: FloatArray, weight: FloatArray,
-                    quantile: float, work: FloatArray | None = None,
-                    out: FloatArray | None = None) -> ModelEstimate:
-    """The summary from the risks, the argsort of their logits per row (overwritten), an
-    optional scratch array of their shape and an optional (3, N) output (mean, variance,
-    upper quantile)."""
+    """Mean, variance and upper quantile of ``sigmoid(logit)`` under per-row weights (the
+    quantile: the first slot, in increasing order, whose running weight reaches the level)."""
+    risk = np.array(logit, dtype=float)
     n, k = risk.shape
-    if out is None:
-        out = np.empty((3, n))
-    weighted = np.multiply(weight, risk, out=work)
-    mean = np.add.reduce(weighted, axis=1, out=out[0])
+    order = risk.argsort(axis=1)  # sigmoid is monotone: sort the logits
+    _sigmoid_inplace(risk)
+    weighted = np.multiply(weight, risk)
+    mean = np.add.reduce(weighted, axis=1)
     weighted *= risk
-    var = np.add.reduce(weighted, axis=1, out=out[1])
+    var = np.add.reduce(weighted, axis=1)
     var -= mean * mean
     np.maximum(var, 0.0, out=var)
-    rows, row_start = _row_offsets(n, k)
-    order += row_start  # flat index of each row's particles in increasing order
+    rows = np.arange(n)
+    order += rows[:, None] * k  # flat index of each row's particles in increasing order
     cumulative = weight.take(order)
     np.add.accumulate(cumulative, axis=1, out=cumulative)  # np.cumsum, in place
     # cumulative increases: the count below the level is the first slot that reaches it
     slot = np.add.reduce(cumulative < quantile, axis=1)
     np.minimum(slot, k - 1, out=slot)
-    upper = risk.take(order[rows, slot], out=out[2])
-    return ModelEstimate(mean=mean, variance=var, upper_quantile=upper)
+    return ModelEstimate(mean=mean, variance=var, upper_quantile=risk.take(order[rows, slot]))
 
 
 def logit_normal_location(mean: float, std: float, bound: float) -> float:
