@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from rarl_safe.sumo_adapter import SceneAdapter
-from rarl_safe.sumo_closed_loop import aggressive_proposal, road_allows, shield_config_for
+from rarl_safe.shielded_sumo.adapter import SceneAdapter
+from rarl_safe.shielded_sumo.closed_loop import aggressive_proposal, road_allows, shield_config_for
 from scenarios.sumo import World
 from scenarios.sumo.events import CollisionEvent
 

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from rarl_safe.controllers import BUILTIN
-from rarl_safe.shield_run import ShieldRunConfig, run_shield
-from rarl_safe.shield_run.report import clean, public, write_atomic
+from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
+from rarl_safe.shielded_sumo.run.report import clean, public, write_atomic
 from scenarios import DEMAND_LEVELS, list_scenarios
 
 THROUGHPUT_TOLERANCE = 0.10

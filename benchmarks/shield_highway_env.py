@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rarl_safe.shield_run.report import clean, write_atomic
+from rarl_safe.shielded_sumo.run.report import clean, write_atomic
 from rarl_safe.wrappers.highway_env import make_highway
 
 ENVS = ("highway-v0", "merge-v0", "roundabout-v0", "intersection-v1")

@@ -1,7 +1,7 @@
 """Predictive (MPC) shield against the one-step shield: latency and closed-loop behaviour.
 
-Scenes are platoons of ``rarl_safe.platoon``: a human leader braking at random at ``B_L``
-and careless followers (IDM free-road term, they ignore the gap). P platoons of 10
+Scenes are platoons of ``rarl_safe.shielded_sumo.platoon``: a human leader braking at random at
+``B_L`` and careless followers (IDM free-road term, they ignore the gap). P platoons of 10
 vehicles side by side make one scene of N = 10 P vehicles (10 and 100 here). Both shields
 see the same scenes, seeds and proposals; one seeded generator drives every leader.
 
@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from rarl_safe.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 from rarl_safe.shield import Scene, Shield, ShieldConfig
 from rarl_safe.shield.mpc import MPCConfig, PredictiveShield
+from rarl_safe.shielded_sumo.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 
 CFG = ShieldConfig()
 

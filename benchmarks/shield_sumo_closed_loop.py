@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rarl_safe.sumo_closed_loop import run_closed_loop
+from rarl_safe.shielded_sumo.closed_loop import run_closed_loop
 
 SCENARIOS = ("highway-merge-v0", "intersection-v0", "roundabout-v0")
 

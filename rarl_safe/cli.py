@@ -8,8 +8,8 @@ from collections.abc import Sequence
 
 
 def _shield_demo(args: argparse.Namespace) -> int:
-    from rarl_safe.platoon import PlatoonConfig, run_platoon
     from rarl_safe.shield import Scene, Shield, ShieldConfig, ShieldResult
+    from rarl_safe.shielded_sumo.platoon import PlatoonConfig, run_platoon
 
     shield = Shield(ShieldConfig(dt_s=args.dt), backend=args.backend)
     config = PlatoonConfig(followers=args.vehicles)

@@ -15,7 +15,7 @@ pytest.importorskip("libsumo")
 from rarl_safe.cli import main
 from rarl_safe.controllers import ControllerError, check_proposal, make_controller
 from rarl_safe.shield import ShieldConfig
-from rarl_safe.shield_run import ShieldRunConfig, run_shield
+from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 from scenarios.sumo.scene import Scene as BridgeScene
 
 KEYS = ("collisions_total", "collisions_at_fault", "throughput_veh_per_h", "intervention_rate",

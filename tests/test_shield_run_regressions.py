@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pytest
 
-from rarl_safe.shield_run import ShieldRunConfig, run_shield
+from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 
 
 @pytest.mark.slow

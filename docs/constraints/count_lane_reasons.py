@@ -4,7 +4,7 @@ Run from the repository root (about 40 s):
 
     .venv/bin/python docs/constraints/count_lane_reasons.py
 
-The proposals, world and shield are those of ``rarl_safe.sumo_closed_loop.run_closed_loop``
+The proposals, world and shield are those of ``rarl_safe.shielded_sumo.closed_loop.run_closed_loop``
 (120 s, medium demand, av_share 0.3, seed 0, collision action ``remove``); per scenario it
 prints the lane-change reasons, the relation-steps with a comfort relation, the vehicle-steps
 raised by a comfort bound or overriding one, and SUMO's collision counts. The table of
@@ -17,10 +17,10 @@ from collections import Counter
 
 import numpy as np
 
-from rarl_safe.platoon import proxy_risk
 from rarl_safe.shield import LaneChangeReason, Reason, Shield
-from rarl_safe.sumo_adapter import SceneAdapter
-from rarl_safe.sumo_closed_loop import aggressive_proposal, road_allows, shield_config_for
+from rarl_safe.shielded_sumo.adapter import SceneAdapter
+from rarl_safe.shielded_sumo.closed_loop import aggressive_proposal, road_allows, shield_config_for
+from rarl_safe.shielded_sumo.platoon import proxy_risk
 from scenarios.sumo import World
 
 

@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
 
     from rarl_safe.controllers import ControllerError, make_controller
     from rarl_safe.shield import ShieldConfig
-    from rarl_safe.shield_run import ShieldRunConfig, run_shield, table, write_outputs
+    from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield, table, write_outputs
 
     try:
         cfg = ShieldRunConfig(scenario=args.scenario, controller=args.controller,

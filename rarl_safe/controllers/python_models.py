@@ -7,7 +7,8 @@
   A sensible driver: the shield should rarely need to act.
 * ``random``: a uniform acceleration over the actuation interval every step and, with
   probability ``lane_change_rate``, a lane change to a random side.
-* ``careless``: the closed loop's proposal (:func:`rarl_safe.sumo_closed_loop.aggressive_proposal`):
+* ``careless``: the closed loop's proposal
+  (:func:`rarl_safe.shielded_sumo.closed_loop.aggressive_proposal`):
   full throttle with probability 0.7, else uniform; random lane changes. Ignores everything.
 """
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from rarl_safe.controllers.base import Proposal
 from rarl_safe.shield import ShieldConfig
-from rarl_safe.sumo_closed_loop import aggressive_proposal
+from rarl_safe.shielded_sumo.closed_loop import aggressive_proposal
 from scenarios.sumo.lanes import DEFAULT_SPEED_MPS, scene_lanes
 from scenarios.sumo.reference import idm_accel, mobil_lane_change
 from scenarios.sumo.scene import Scene as BridgeScene

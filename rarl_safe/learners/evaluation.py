@@ -9,7 +9,7 @@ Metrics (one dict per evaluation; docs/learners/index.md):
   ``constraint_violation_rate``: share of agent-episodes whose cost exceeds ``cost_limit``;
 * ``collisions_total``: every collision SUMO reported (background contacts included),
   ``collisions_controlled``: those involving a controlled vehicle, ``collisions_at_fault``:
-  a controlled vehicle at fault by :class:`rarl_safe.sumo_closed_loop.FaultJudge`'s rules;
+  a controlled vehicle at fault by :class:`rarl_safe.shielded_sumo.closed_loop.FaultJudge`'s rules;
 * ``vehicle_km``: distance driven by all vehicles of the scene (for collisions per vehicle-km),
   summed over the environment's steps (the few SUMO steps the environment advances on its
   own while no controlled vehicle is present are not seen);
@@ -34,7 +34,7 @@ from rarl_safe.learners.rollout import Collector, scenario_env
 def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
              cost_limit: float, learn_from: str) -> dict[str, Any]:
     """Run ``episodes`` evaluation episodes of ``algo`` on ``env`` (closed afterwards)."""
-    from rarl_safe.sumo_closed_loop import FaultJudge
+    from rarl_safe.shielded_sumo.closed_loop import FaultJudge
     from scenarios.drivers import is_av_type
 
     returns: list[float] = []

@@ -1,6 +1,7 @@
 """Closed-loop rollouts of shielded platoons behind adversarial human leaders.
 
-The world is ``rarl_safe.platoon.PlatoonWorld`` (exact kinematics, the shield's own model);
+The world is ``rarl_safe.shielded_sumo.platoon.PlatoonWorld`` (exact kinematics, the shield's
+own model);
 only the leader is replaced by an adversary that brakes at the worst case the shield assumes
 (``B_L``), at random times, to a standstill and off again. The followers' proposals ignore
 the gap (full throttle with random dips), so every avoided collision is the shield's doing.
@@ -12,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rarl_safe.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 from rarl_safe.shield import Shield
 from rarl_safe.shield.barrier import barrier_m, required_gap_m
+from rarl_safe.shielded_sumo.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 
 MODES = ("hard_braking", "stop_and_go", "random")
 

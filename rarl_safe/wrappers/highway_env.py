@@ -33,8 +33,8 @@ import numpy as np
 
 from rarl_safe.risk import ArrayScene, RiskEstimator
 from rarl_safe.shield import Shield, ShieldConfig
+from rarl_safe.shielded_sumo.safety_filter import default_risk_params
 from rarl_safe.wrappers.highway_scene import LocalScene, SceneBuilder
-from rarl_safe.wrappers.sumo_filter import default_risk_params
 
 INSTALL_HINT = ("rarl_safe.wrappers.highway_env needs highway-env: pip install highway-env "
                 "(or the extra: pip install 'rarl-safe[highway]')")

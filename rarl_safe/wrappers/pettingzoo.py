@@ -39,8 +39,8 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from rarl_safe.shield import ShieldConfig
-from rarl_safe.sumo_closed_loop import shield_config_for
-from rarl_safe.wrappers.sumo_filter import SumoSafetyFilter
+from rarl_safe.shielded_sumo.closed_loop import shield_config_for
+from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
 from scenarios.env import LANE_CHANGE_THRESHOLD, ScenarioEnv
 from scenarios.sumo.scene import Scene as BridgeScene
 
@@ -52,7 +52,7 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
     """Risk posterior in the observation, shield between the actions and the env.
 
     ``env``: a :class:`ScenarioEnv` (not yet reset). ``shield_config``: default
-    :func:`rarl_safe.sumo_closed_loop.shield_config_for` the env's world with the env's
+    :func:`rarl_safe.shielded_sumo.closed_loop.shield_config_for` the env's world with the env's
     acceleration interval. ``risk``: append the risk column to observations.
     ``intervention_cost`` >= 0: cost per m/s² of intervention. ``seed``: seeds the particle
     filter until ``reset(seed=...)`` reseeds it (with a stream derived from that seed).

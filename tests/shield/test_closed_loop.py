@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rarl_safe.platoon import PlatoonConfig, PlatoonWorld, proxy_risk, run_platoon
 from rarl_safe.shield import Shield, ShieldConfig
+from rarl_safe.shielded_sumo.platoon import PlatoonConfig, PlatoonWorld, proxy_risk, run_platoon
 
 
 @pytest.mark.parametrize("seed", range(6))

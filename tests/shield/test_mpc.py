@@ -10,7 +10,6 @@ import sys
 import numpy as np
 import pytest
 
-from rarl_safe.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 from rarl_safe.shield import Scene, Shield, ShieldConfig
 from rarl_safe.shield.barrier import (
     actuation_interval,
@@ -19,6 +18,7 @@ from rarl_safe.shield.barrier import (
     next_barrier_exact,
 )
 from rarl_safe.shield.mpc import MPCConfig, PredictiveShield
+from rarl_safe.shielded_sumo.platoon import PlatoonConfig, PlatoonWorld, proxy_risk
 from tests.shield.scenes import random_scene
 
 pytest.importorskip("casadi")

@@ -12,8 +12,8 @@ import pytest
 
 pytest.importorskip("libsumo")
 
-from rarl_safe.sumo_adapter import SceneAdapter
-from rarl_safe.sumo_closed_loop import run_closed_loop
+from rarl_safe.shielded_sumo.adapter import SceneAdapter
+from rarl_safe.shielded_sumo.closed_loop import run_closed_loop
 from scenarios.sumo import World
 from scenarios.sumo.reference import idm_accel
 

@@ -7,10 +7,10 @@ import pytest
 
 pytest.importorskip("libsumo")
 
-from rarl_safe.platoon import proxy_risk
 from rarl_safe.shield import LaneChangeReason, Reason, Shield
-from rarl_safe.sumo_adapter import SceneAdapter
-from rarl_safe.sumo_closed_loop import aggressive_proposal, road_allows, shield_config_for
+from rarl_safe.shielded_sumo.adapter import SceneAdapter
+from rarl_safe.shielded_sumo.closed_loop import aggressive_proposal, road_allows, shield_config_for
+from rarl_safe.shielded_sumo.platoon import proxy_risk
 from scenarios.sumo import World
 
 

@@ -7,7 +7,7 @@ changes towards a lane the road does not have are dropped (the environment ignor
 with the shield, the posterior risk of every vehicle is updated on the scene and the proposals
 go through :meth:`rarl_safe.shield.Shield.filter` (lane changes and junction conflicts
 included); the commands are applied and SUMO steps. Every collision is classified by
-:class:`rarl_safe.sumo_closed_loop.FaultJudge` (docs/shield_sumo.md defines "at fault").
+:class:`rarl_safe.shielded_sumo.closed_loop.FaultJudge` (docs/shield_sumo.md defines "at fault").
 
 Metrics (all over the run): ``collisions_total`` (every collision SUMO reported, human-human
 background contacts included), ``collisions_controlled_involved``, ``collisions_at_fault``
@@ -31,9 +31,14 @@ from typing import Any
 import numpy as np
 
 from rarl_safe.controllers import Controller, check_proposal, make_controller
-from rarl_safe.shield_run.config import ShieldRunConfig
-from rarl_safe.sumo_closed_loop import FaultJudge, controlled_ids, road_allows, shield_config_for
-from rarl_safe.wrappers.sumo_filter import SumoSafetyFilter
+from rarl_safe.shielded_sumo.closed_loop import (
+    FaultJudge,
+    controlled_ids,
+    road_allows,
+    shield_config_for,
+)
+from rarl_safe.shielded_sumo.run.config import ShieldRunConfig
+from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
 from scenarios.sumo.world import World
 
 STEP_COLUMNS: tuple[str, ...] = (

@@ -4,11 +4,11 @@ DIR gets (all written atomically: a temporary file, then ``os.replace``):
 
 * ``summary.json``: the shielded run's metrics at the top level (``collisions_total``,
   ``collisions_at_fault``, ``throughput_veh_per_h``, ``intervention_rate``, ``fallback_steps``,
-  ``steps`` and the others of :mod:`rarl_safe.shield_run.runner`), the same under
+  ``steps`` and the others of :mod:`rarl_safe.shielded_sumo.run.runner`), the same under
   ``"unshielded"`` when that run was made, and ``"collisions"`` (the at-fault verdicts);
 * ``summary.csv``: one row per run (``run`` = shielded / unshielded) with the scalar metrics;
 * ``steps.csv`` (and ``steps_unshielded.csv``): one row per step
-  (:data:`rarl_safe.shield_run.runner.STEP_COLUMNS`).
+  (:data:`rarl_safe.shielded_sumo.run.runner.STEP_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from rarl_safe.shield_run.runner import STEP_COLUMNS
+from rarl_safe.shielded_sumo.run.runner import STEP_COLUMNS
 
 SCALARS: tuple[str, ...] = (
     "steps", "simulated_s", "controlled_vehicle_steps", "collisions_total",

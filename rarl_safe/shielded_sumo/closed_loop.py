@@ -2,11 +2,11 @@
 
 The controlled vehicles propose random and aggressive actions (mostly full throttle, random
 lane changes); with a shield every proposal passes through ``Shield.filter`` on the adapted
-scene (:mod:`rarl_safe.sumo_adapter`) and the admitted commands are applied. Every collision
-the bridge records is classified by :class:`FaultJudge` (docs/shield_sumo.md): a controlled
-vehicle is *at fault* when it rear-ended, cut in (was hit from behind within the manoeuvre
-window after its own lane change) or entered a conflict zone without priority (the bridge
-last told it to yield to that foe, or reported no conflict with it at all).
+scene (:mod:`rarl_safe.shielded_sumo.adapter`) and the admitted commands are applied. Every
+collision the bridge records is classified by :class:`FaultJudge` (docs/shield_sumo.md): a
+controlled vehicle is *at fault* when it rear-ended, cut in (was hit from behind within the
+manoeuvre window after its own lane change) or entered a conflict zone without priority (the
+bridge last told it to yield to that foe, or reported no conflict with it at all).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.platoon import proxy_risk
 from rarl_safe.shield import RiskSchedule, Shield, ShieldConfig
-from rarl_safe.sumo_adapter import SceneAdapter
+from rarl_safe.shielded_sumo.adapter import SceneAdapter
+from rarl_safe.shielded_sumo.platoon import proxy_risk
 from scenarios.drivers import is_av_type
 from scenarios.sumo.events import CollisionEvent
 from scenarios.sumo.scene import Scene as BridgeScene

@@ -7,7 +7,7 @@ per-vehicle state, so a new episode needs :meth:`SumoSafetyFilter.reset`.
   (:class:`rarl_safe.risk.RiskEstimator`, default fitted parameters) of every vehicle in it;
   the risk the shield and the observations use is ``RiskEstimate.for_shield()`` (the
   ensemble's upper quantile by default: margins follow the pessimistic end of the posterior).
-* :meth:`filter` adapts the same scene (:class:`rarl_safe.sumo_adapter.SceneAdapter`) and
+* :meth:`filter` adapts the same scene (:class:`rarl_safe.shielded_sumo.adapter.SceneAdapter`) and
   passes proposed accelerations and lane changes through :meth:`rarl_safe.shield.Shield.filter`
   with that risk.
 * :meth:`barrier_m` gives each vehicle's smallest barrier value on a scene (longitudinal
@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from rarl_safe.risk import RiskEstimator, RiskParams, load_default_params
 from rarl_safe.shield import Scene, Shield, ShieldConfig, ShieldResult
 from rarl_safe.shield import barrier as _barrier
-from rarl_safe.sumo_adapter import SceneAdapter
+from rarl_safe.shielded_sumo.adapter import SceneAdapter
 from scenarios.sumo.scene import Scene as BridgeScene
 
 FloatArray = NDArray[np.float64]
