@@ -19,10 +19,13 @@ driven by all vehicles; seed paper equation numbers in brackets):
   head output equals the ground-truth label, labels -1 skipped (eq. 17).
 * ``return_final``: mean evaluation return.
 * ``convergence_env_steps``: with evaluation returns ``R_0 .. R_K`` (in order of env steps,
-  ``R_0`` the first evaluation, ``R_K`` the final one), the env steps of the first evaluation
-  ``k`` with ``(R_k - R_0) / (R_K - R_0) >= 0.9``: the steps needed to cover 90 % of the way
-  from the first to the final return. This reads the same for negative returns and for runs
-  that got worse (then the way goes down); ``R_K = R_0`` gives the first evaluation's steps.
+  ``R_0`` the first evaluation) and the *plateau* ``P`` = the mean return of the last quarter
+  of the learning curve (the last ``max(1, round(0.25 (K + 1)))`` evaluations: the final one
+  alone for curves of up to 5 points), the env steps of the first evaluation ``k`` with
+  ``(R_k - R_0) / (P - R_0) >= 0.9``: the steps needed to cover 90 % of the way from the first
+  evaluation to the plateau, read off the learning curve rather than one final point. This
+  reads the same for negative returns and for runs that got worse (then the way goes down);
+  ``P = R_0`` gives the first evaluation's steps.
 * ``stability_return_var`` (eq. 18): sample variance (ddof 1) of the evaluation mean returns
   over the second half of training (evaluations at ``env_steps >= total_env_steps / 2``); NaN
   with fewer than two such evaluations.
@@ -44,6 +47,7 @@ from typing import Any
 import numpy as np
 
 CONVERGENCE_SHARE = 0.9
+PLATEAU_SHARE = 0.25  # share of the learning curve (its end) averaged as the plateau
 STABILITY_FROM = 0.5  # share of total_env_steps where the "last part" of training starts
 
 #: Raw counts summed when runs are pooled.
@@ -102,7 +106,7 @@ def final_evaluation(result: Mapping[str, Any]) -> Mapping[str, Any]:
 
 
 def convergence_env_steps(env_steps: Sequence[int], returns: Sequence[float]) -> float:
-    """Env steps to cover ``CONVERGENCE_SHARE`` of the way from the first to the final return."""
+    """Env steps to cover ``CONVERGENCE_SHARE`` of the way from the first return to the plateau."""
     if len(env_steps) != len(returns) or not returns:
         raise ValueError(f"need matching non-empty sequences, got {len(env_steps)}/{len(returns)}")
     order = np.argsort(np.asarray(env_steps), kind="stable")
@@ -110,11 +114,13 @@ def convergence_env_steps(env_steps: Sequence[int], returns: Sequence[float]) ->
     r = np.asarray(returns, dtype=float)[order]
     if not np.all(np.isfinite(r)):
         return math.nan
-    way = r[-1] - r[0]
+    plateau = float(r[-max(1, round(PLATEAU_SHARE * r.size)):].mean())
+    way = plateau - r[0]
     if way == 0.0:
         return float(steps[0])
     covered = (r - r[0]) / way
-    # The final evaluation covers the whole way, so a first index always exists.
+    # The plateau's evaluations cover the whole way on average, so one of them covers at
+    # least 0.9 of it: a first index always exists.
     return float(steps[int(np.argmax(covered >= CONVERGENCE_SHARE))])
 
 

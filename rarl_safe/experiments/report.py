@@ -26,6 +26,7 @@ import numpy as np
 from rarl_safe.experiments import plots as figures
 from rarl_safe.experiments._io import write_csv_atomic, write_json_atomic
 from rarl_safe.experiments.metrics import METRICS, pool, run_counts
+from rarl_safe.experiments.paired import iqm_table, paired_comparisons, write_paired_tests
 from rarl_safe.experiments.profiles import REFERENCE_METHOD, REFERENCE_SHIELD
 from rarl_safe.experiments.stats import LEVEL
 from rarl_safe.experiments.sweep import BUDGET_FIELDS
@@ -155,6 +156,13 @@ def build_report(
     for table in tables:
         write_table(table, out_dir / "tables", note)
         summary.tables += [out_dir / "tables" / f"{table.name}.{ext}" for ext in ("md", "csv")]
+    # Own stream, so that adding the tests leaves the tables' and plots' resamples as they were.
+    test_rng = np.random.default_rng([seed, 1])
+    comparisons = paired_comparisons(list(records.values()), test_rng, n_boot=n_boot)
+    if comparisons:
+        iqms = iqm_table(list(records.values()), test_rng, n_boot=n_boot)
+        build_line = note.split("\n\n", 1)[0]  # the run provenance; the rest is Tables 3-5's
+        summary.tables += write_paired_tests(comparisons, iqms, out_dir / "tables", build_line)
     if plots:
         _write_plots(out_dir, summary, records, results, tables, rng, n_boot)
     return summary

@@ -106,3 +106,11 @@ def test_pool_takes_ratios_of_sums_and_plain_means() -> None:
     with pytest.raises(ValueError):
         pool([])
     assert np.isnan(pool([run(0, 0, 0.0, 1.0)])["collisions_per_episode"])
+
+
+def test_convergence_reads_the_plateau_not_one_final_point() -> None:
+    steps = [100 * k for k in range(1, 9)]
+    # Plateau = mean of the last 2 of 8 evaluations = (12 + 8) / 2 = 10; 90 % of the way is 9,
+    # first reached at 400. Against the final point alone (8: 7.2) it would read 300.
+    returns = [0.0, 5.0, 7.5, 9.5, 10.0, 11.0, 12.0, 8.0]
+    assert convergence_env_steps(steps, returns) == 400.0
