@@ -27,6 +27,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument("--risk-statistic", choices=("mean", "upper_quantile"),
                         default="upper_quantile",
                         help="posterior statistic the shield takes (default upper_quantile)")
+    parser.add_argument("--record", action="store_true",
+                        help="also write every step's vehicle states, risk and the shield's "
+                             "verdicts to OUT/recording.npz for 'rarl-safe render'")
     parser.set_defaults(handler=_run)
 
 
@@ -34,11 +37,12 @@ def _run(args: argparse.Namespace) -> int:
     from rarl_safe.replay import ReplayConfig, run_replay
 
     cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
-    summary = run_replay(args.file, args.out, args.map_path, cfg)
+    summary = run_replay(args.file, args.out, args.map_path, cfg, record=args.record)
     keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
     print(json.dumps({k: summary[k] for k in keys}))
     ctx = summary["context"]
     if ctx.get("samples"):
         print(f"context accuracy {ctx['accuracy']:.3f} on {ctx['samples']} vehicle-steps")
-    print(f"wrote {args.out / 'replay.json'}, report.md and plots")
+    print(f"wrote {args.out / 'replay.json'}, report.md and plots"
+          + (f", {args.out / 'recording.npz'}" if args.record else ""))
     return 0

@@ -40,6 +40,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="share of the vehicles that the controller drives")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/shield/SCENARIO__DEMAND__CONTROLLER__sSEED)")
+    p.add_argument("--record", action="store_true",
+                   help="also write every step's vehicle states to DIR/recording.npz (and "
+                        "recording_unshielded.npz) for 'rarl-safe render'")
     p.set_defaults(handler=run)
 
 
@@ -75,12 +78,17 @@ def run(args: argparse.Namespace) -> int:
         with tqdm(total=cfg.steps, desc=label, unit="step", file=sys.stderr,
                   disable=not sys.stderr.isatty()) as bar:
             try:
-                results[shielded] = run_shield(run_cfg, progress=bar.update)
+                results[shielded] = run_shield(run_cfg, progress=bar.update,
+                                               record=args.record)
             except ControllerError as err:
                 print(f"rarl-safe shield: error: {err}", file=sys.stderr)
                 return 2
     shielded_res, unshielded_res = results[True], results.get(False)
     paths = write_outputs(out_dir, shielded_res, unshielded_res)
+    for shielded, res in results.items():
+        if "recording" in res:
+            name = "recording.npz" if shielded else "recording_unshielded.npz"
+            paths.append(res["recording"].save(out_dir / name))
     print(table(shielded_res, unshielded_res))
     for v in shielded_res["at_fault_events"][:10]:
         print(f"  at fault (shielded): t={v['time_s']:.1f} s {v['at_fault']} [{v['rule']}] "

@@ -7,16 +7,18 @@ from typing import Any
 
 from rarl_safe.replay.analysis import replay
 from rarl_safe.replay.config import ReplayConfig
+from rarl_safe.replay.recording import save_replay_recording
 from rarl_safe.replay.report import write_report
 from rarl_safe.replay.summary import summarise
 from scenarios.replay import load_recording
 
 
 def run_replay(path: Path | str, out: Path | str, map_path: Path | str | None = None,
-               cfg: ReplayConfig | None = None) -> dict[str, Any]:
+               cfg: ReplayConfig | None = None, record: bool = False) -> dict[str, Any]:
     """Load ``path`` (format detected; ``map_path``: an INTERACTION track file's Lanelet2
     map), replay it and write replay.json, report.md and the plots into ``out``; returns the
-    content of replay.json."""
+    content of replay.json. ``record``: also write ``out/recording.npz``
+    (:mod:`rarl_safe.replay.recording`) for ``rarl-safe render``."""
     cfg = cfg or ReplayConfig()
     table, lane_map, fmt = load_recording(path, map_path)
     samples, scenes, extra = replay(table, lane_map, cfg)
@@ -24,4 +26,9 @@ def run_replay(path: Path | str, out: Path | str, map_path: Path | str | None = 
     if map_path is not None:
         summary["map"] = str(map_path)
     write_report(Path(out), summary, samples, scenes, lane_map, cfg, table.dt_s)
+    if record:
+        meta = {"file": Path(path).name, "format": fmt, "seed": cfg.seed,
+                "risk_statistic": cfg.risk_statistic}
+        save_replay_recording(Path(out) / "recording.npz", samples, scenes, lane_map,
+                              table.dt_s, meta)
     return summary

@@ -54,8 +54,9 @@ def clean(value: Any) -> Any:
 
 
 def public(result: dict[str, Any]) -> dict[str, Any]:
-    """A run's result without the per-step rows and the verdict list."""
-    return {k: v for k, v in result.items() if k not in ("step_rows", "at_fault_events")}
+    """A run's result without the per-step rows, the verdict list and the recording."""
+    return {k: v for k, v in result.items()
+            if k not in ("step_rows", "at_fault_events", "recording")}
 
 
 def summary(shielded: dict[str, Any], unshielded: dict[str, Any] | None) -> dict[str, Any]:

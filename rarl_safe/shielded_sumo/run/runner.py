@@ -37,6 +37,7 @@ from rarl_safe.shielded_sumo.closed_loop import (
     road_allows,
     shield_config_for,
 )
+from rarl_safe.shielded_sumo.recording import WorldRecorder
 from rarl_safe.shielded_sumo.run.config import ShieldRunConfig
 from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
 from scenarios.sumo.world import World
@@ -57,10 +58,13 @@ def _latency(ms: list[float]) -> dict[str, float | None]:
 
 
 def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
-               progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+               progress: Callable[[int], None] | None = None,
+               record: bool = False) -> dict[str, Any]:
     """Run ``cfg``; return the metrics (module docstring), ``step_rows`` (one list per step,
     :data:`STEP_COLUMNS`) and the at-fault collision verdicts. ``progress(k)`` is called
-    after every ``k`` steps run."""
+    after every ``k`` steps run. ``record``: also return the run's
+    :class:`~rarl_safe.recording.Recording` under ``"recording"`` (the risk is then computed
+    in an unshielded run too, from its own generator: the run itself is unchanged)."""
     seeds = np.random.SeedSequence(cfg.seed).spawn(3)
     world_rng, ctrl_rng, risk_rng = (np.random.default_rng(s) for s in seeds)
     start = time.perf_counter()
@@ -73,6 +77,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         filt = SumoSafetyFilter(shield_cfg, world.spec.net_file, risk_rng,
                                 shield=cfg.shielded, conflicts=cfg.conflicts)
         judge = FaultJudge(cut_in_window_s=shield_cfg.lane_change_duration_s)
+        rec = WorldRecorder(world, {"controller": cfg.controller, "demand": cfg.demand,
+                                    "seed": cfg.seed, "shielded": cfg.shielded}) if record else None
         sc = world.start()
         ctrl.reset(world, ctrl_rng)
         lo, hi = shield_cfg.accel_min_mps2, shield_cfg.accel_max_mps2
@@ -84,6 +90,7 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         veh_steps = changed = refused = proposed = fallbacks = either = 0
         delta_sum = speed_sum = 0.0
         seen = at_fault = 0
+        risk: np.ndarray | None = None
         for step in range(cfg.steps):
             accel, lc = check_proposal(ctrl.name, sc, ctrl(sc))
             accel = np.clip(accel, lo, hi)
@@ -93,7 +100,7 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
             s_ms = r_ms = float("nan")
             if cfg.shielded:
                 t0 = time.perf_counter()
-                filt.update_risk(sc)
+                risk = filt.update_risk(sc)
                 t1 = time.perf_counter()
                 safe_a, safe_lc, out, _ = filt.filter(sc, accel, lc)
                 t2 = time.perf_counter()
@@ -106,7 +113,10 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
             else:
                 safe_a, safe_lc = accel, lc
                 diff = ref = np.zeros(sc.n, dtype=bool)
-                n_fb = 0
+                n_fb, out = 0, None
+                risk = filt.update_risk(sc) if rec is not None else None
+            if rec is not None:
+                rec.frame(sc, risk, diff | ref, out.fallback if out is not None else None, lc, ref)
             n_diff, n_ref = int(np.count_nonzero(diff)), int(np.count_nonzero(ref))
             n_prop = int(np.count_nonzero(ctrl_mask & (lc != 0)))
             veh_steps += n_ctrl
@@ -127,7 +137,10 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
                     travel.append(world.time_s - depart.pop(vid))
             events = world.collisions.events
             for ev in events[seen:]:
-                at_fault += judge.judge(ev, controlled_ids(ev))["at_fault"] is not None
+                verdict = judge.judge(ev, controlled_ids(ev))["at_fault"]
+                at_fault += verdict is not None
+                if rec is not None:
+                    rec.collision(ev, verdict)
             seen = len(events)
             rows.append([step, round(sc.time_s, 3), n_ctrl, n_diff, n_prop, n_ref, n_fb,
                          float(speeds.mean()) if n_ctrl else float("nan"), s_ms, r_ms,
@@ -162,4 +175,5 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         "wall_s": time.perf_counter() - start,
         "at_fault_events": verdicts,
         "step_rows": rows,
+        **({"recording": rec.recording()} if rec is not None else {}),
     }
