@@ -28,7 +28,8 @@ def replay_recording(samples: Samples, scenes: list[ReplayScene], lane_map: Lane
     if lane_map is not None:
         for ll in lane_map.lanelets:
             lanes.extend([ll.left_m, ll.right_m])
-    rec = Recorder({"source": "replay", **meta}, dt_s=dt_s, lanes=lanes)
+    rec = Recorder({"source": "replay", "lane_outline": "lanelet bounds, left then right",
+                    **meta}, dt_s=dt_s, lanes=lanes)
     risk = np.asarray(samples.risk, dtype=float)
     intervened = np.asarray(samples.intervened, dtype=bool)
     fallback = np.asarray(samples.reason, dtype=np.int64) == int(Reason.FALLBACK)
