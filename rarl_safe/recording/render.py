@@ -5,8 +5,9 @@ Headless (matplotlib's Agg). Frames: one per ``speedup / fps`` simulated seconds
 shows its frame nearest in time. View: a window ``window_m`` metres wide following a
 vehicle (``follow``), else the part of the road the vehicles use when it is small enough,
 else a ``window_m`` window on the junction or, on a long road, where the shield acted or
-collisions happened (:func:`fixed_view`). GIF frames are quantised to one fixed palette without dithering (flat colours compress
-well) and streamed to Pillow; MP4 needs ffmpeg on the PATH.
+collisions happened (:func:`fixed_view`). GIF frames are quantised to one fixed palette
+without dithering (flat colours compress well) and streamed to Pillow; MP4 needs ffmpeg on
+the PATH.
 """
 
 from __future__ import annotations
