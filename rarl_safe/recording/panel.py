@@ -139,8 +139,8 @@ class Panel:
         ctrl, hit = flags & CONTROLLED > 0, flags & COLLIDED > 0
         self.cars.set_edgecolors(np.where(hit[:, None], [[0.9, 0.0, 0.0, 1.0]],
                                           np.where(ctrl[:, None], [[0.0, 0.0, 0.0, 1.0]],
-                                                   [[0.35, 0.35, 0.35, 1.0]])))
-        self.cars.set_linewidths(np.where(hit | ctrl, 1.4, 0.4))
+                                                   [[0.5, 0.5, 0.5, 1.0]])))
+        self.cars.set_linewidths(np.where(hit | ctrl, 1.4, 0.3))
         size = 14.0 ** 2
         self._mark("intervened", centre[flags & INTERVENED > 0], size)
         self._mark("fallback", centre[flags & FALLBACK > 0], size * 1.4)

@@ -169,7 +169,7 @@ def _legend(fig: Any, columns: int) -> None:
     style = {"ls": "none", "ms": 8}
     handles = [
         Patch(fc="#9fd39a", ec="k", lw=1.4, label="controlled"),
-        Patch(fc="#9fd39a", ec="0.35", lw=0.4, label="human"),
+        Patch(fc="#9fd39a", ec="0.5", lw=0.3, label="human"),
         Line2D([], [], marker="o", mfc="none", mec=MARKERS["intervened"]["edgecolors"],
                label="shield intervened", **style),
         Line2D([], [], marker="s", mfc="none", mec=MARKERS["fallback"]["edgecolors"],
