@@ -13,7 +13,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="rebuild the tables and plots of a `compare` output directory without rerunning",
         description="Read DIR/runs/*/result.json (finished runs only) and write DIR/results.csv, "
         "per-run metrics.json/metrics.csv, DIR/tables/ (Tables 3, 4, 5 as Markdown and CSV, "
-        "95 %% bootstrap intervals over seeds) and DIR/plots/.",
+        "95 %% bootstrap intervals over seeds), DIR/plots/ and DIR/report.html (one "
+        "self-contained page: tables, plots, links to clips).",
     )
     parser.add_argument("dir", metavar="DIR", help="output directory of `rarl-safe compare`")
     parser.add_argument("--seed", type=int, default=0,
@@ -42,7 +43,7 @@ def _run(args: argparse.Namespace) -> int:
         reference=(args.reference, args.reference_shield == "on"),
     )
     print(f"report: {summary.runs} finished runs -> {out / 'results.csv'}")
-    for path in [*summary.tables, *summary.plots]:
+    for path in [*summary.tables, *summary.plots, *([summary.html] if summary.html else [])]:
         print(f"  {path}")
     if summary.failed:
         print(f"  {len(summary.failed)} failed run(s) not in the figures: see failures.json")

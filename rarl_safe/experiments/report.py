@@ -7,7 +7,9 @@ atomically:
   method config, package versions, git revision, wall time and every metric;
 * ``DIR/results.csv``: one row per run and metric;
 * ``DIR/tables/table3_overall``, ``table4_per_scenario``, ``table5_macro`` (``.md``, ``.csv``);
-* ``DIR/plots/*.png`` (:mod:`rarl_safe.experiments.plots`).
+* ``DIR/plots/*.png`` (:mod:`rarl_safe.experiments.plots`);
+* ``DIR/report.html``: one self-contained page of the tables, the plots and links to any
+  clips (:mod:`rarl_safe.experiments.html_report`).
 
 Failed runs (``DIR/failures.json``) and runs of the last grid without a result are named in
 every table's header, so a missing run is visible rather than silently averaged away.
@@ -25,6 +27,7 @@ import numpy as np
 
 from rarl_safe.experiments import plots as figures
 from rarl_safe.experiments._io import write_csv_atomic, write_json_atomic
+from rarl_safe.experiments.html_report import write_html_report
 from rarl_safe.experiments.metrics import METRICS, pool, run_counts
 from rarl_safe.experiments.profiles import REFERENCE_METHOD, REFERENCE_SHIELD
 from rarl_safe.experiments.stats import LEVEL
@@ -45,6 +48,7 @@ class ReportSummary:
     plots: list[Path] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)
+    html: Path | None = None
 
 
 def load_results(out_dir: Path) -> dict[str, dict[str, Any]]:
@@ -157,6 +161,7 @@ def build_report(
         summary.tables += [out_dir / "tables" / f"{table.name}.{ext}" for ext in ("md", "csv")]
     if plots:
         _write_plots(out_dir, summary, records, results, tables, rng, n_boot)
+    summary.html = write_html_report(out_dir)
     return summary
 
 
