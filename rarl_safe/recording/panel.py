@@ -78,7 +78,7 @@ class Panel:
         ax.set_yticks([])
         ax.set_title(title, fontsize=9)
         self._draw_road(metres_to_points, clip)
-        self.cars = PolyCollection([], zorder=5, antialiased=False)
+        self.cars: Any = PolyCollection([], zorder=5, antialiased=False)
         ax.add_collection(self.cars)
         self.marks = {k: ax.scatter([], [], zorder=7, **v) for k, v in MARKERS.items()}
         self.clock = ax.text(0.01, 0.98, "", transform=ax.transAxes, va="top", ha="left",

@@ -166,7 +166,7 @@ def _legend(fig: Any, columns: int) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    style = {"ls": "none", "ms": 8}
+    style: dict[str, Any] = {"ls": "none", "ms": 8}
     handles = [
         Patch(fc="#9fd39a", ec="k", lw=1.4, label="controlled"),
         Patch(fc="#9fd39a", ec="0.5", lw=0.3, label="human"),
@@ -237,8 +237,8 @@ def render(recs: Sequence[Recording], out: Path, cfg: RenderConfig,
         if suffix == ".gif":
             _write_gif(fig, out, len(times), draw, cfg.fps, cmap, progress)
         else:
-            writer = animation.FFMpegWriter(fps=cfg.fps, codec="h264",
-                                            extra_args=["-pix_fmt", "yuv420p"])
+            ffmpeg: Any = animation.FFMpegWriter  # (typed for int fps; ffmpeg takes any rate)
+            writer = ffmpeg(fps=cfg.fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
             out.parent.mkdir(parents=True, exist_ok=True)
             with writer.saving(fig, str(out), DPI):
                 for k in range(len(times)):
