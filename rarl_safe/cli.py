@@ -3,8 +3,24 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """One ``--help`` style for every subcommand: each option's default as "(default: X)",
+    added where the help text does not already say it; none for required options, flags,
+    positionals or options without a default (no "(default: None)")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = re.sub(r"\(default (?!:)", "(default: ", action.help or "")
+        default = action.default
+        if ("default" in text or action.required or not action.option_strings
+                or default is None or default is False or default == []
+                or default is argparse.SUPPRESS):
+            return text
+        return f"{text} (default: %(default)s)".strip()
 
 
 def _shield_demo(args: argparse.Namespace) -> int:
@@ -109,6 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     from rarl_safe.commands import register_all
 
     register_all(sub)
+    for subparser in sub.choices.values():
+        subparser.formatter_class = HelpFormatter
     return parser
 
 

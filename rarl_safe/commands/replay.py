@@ -19,8 +19,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "recogniser against labels derived from the recorded motion, and write replay.json, "
         "report.md and PNG plots to --out.")
     parser.add_argument("file", type=Path, help="the recording")
-    parser.add_argument("--out", type=Path, default=Path("replay_out"),
-                        help="output folder (default replay_out)")
+    parser.add_argument("--out", type=Path, default=Path("runs") / "replay",
+                        help="output folder (default runs/replay)")
     parser.add_argument("--map", type=Path, default=None, dest="map_path",
                         help="Lanelet2 .osm map of an INTERACTION track file")
     parser.add_argument("--seed", type=int, default=0, help="risk estimator seed (default 0)")

@@ -13,7 +13,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="rebuild the tables and plots of a `compare` output directory without rerunning",
         description="Read DIR/runs/*/result.json (finished runs only) and write DIR/results.csv, "
         "per-run metrics.json/metrics.csv, DIR/tables/ (Tables 3, 4, 5 as Markdown and CSV, "
-        "95 %% bootstrap intervals over seeds), DIR/plots/ and DIR/report.html (one "
+        "95 % bootstrap intervals over seeds), DIR/plots/ and DIR/report.html (one "
         "self-contained page: tables, plots, links to clips).",
     )
     parser.add_argument("dir", metavar="DIR", help="output directory of `rarl-safe compare`")

@@ -23,8 +23,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description=__doc__,
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--scenario", required=True, choices=list_scenarios())
-    p.add_argument("--demand", default="medium", choices=DEMAND_LEVELS)
+    p.add_argument("--scenario", required=True, choices=list_scenarios(),
+                   help="scenario id ('rarl-safe scenarios' lists them)")
+    p.add_argument("--demand", default="medium", choices=DEMAND_LEVELS,
+                   help="demand level (vehicles per hour of each entry)")
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="sumo (SUMO's Krauss + LC2013, aggressive), idm (IDM + MOBIL), random, "
                         "careless (mostly full throttle), or a Python callable "
@@ -32,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         "(accel, lane_change) (docs/tutorial_shield.md)")
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
                    help="simulation steps of 0.1 s")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the demand, SUMO, the controller and the risk filter")
     p.add_argument("--no-shield", action="store_true",
                    help="also run the same seed without the shield and report it under "
                         "'unshielded'")

@@ -17,13 +17,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--scenario", default="highway-merge-v0",
                    help="scenario id (or toy-constrained-v0)")
     p.add_argument("--demand", default="medium", help="low, medium or heavy")
-    p.add_argument("--shield", choices=("on", "off"), default="on")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--shield", choices=("on", "off"), default="on",
+                   help="train with the shield between the policy and the vehicles")
+    p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument("--steps", type=int, default=20_000, help="training environment steps")
     p.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=3)
+    p.add_argument("--eval-episodes", type=int, default=3,
+                   help="episodes per evaluation (fixed evaluation seeds)")
     p.add_argument("--episode-s", type=float, default=60.0, help="simulated seconds per episode")
-    p.add_argument("--av-share", type=float, default=0.3)
+    p.add_argument("--av-share", type=float, default=0.3,
+                   help="share of the vehicles that the policy drives")
     p.add_argument("--workers", type=int, default=1, help="parallel SUMO processes")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="method config override (VALUE parsed as JSON, else a string); "

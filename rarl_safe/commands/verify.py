@@ -29,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument(
         "--out",
         type=Path,
-        default=Path("verify-report"),
+        default=Path("runs") / "verify",
         help="report folder (default %(default)s)",
     )
     parser.add_argument(

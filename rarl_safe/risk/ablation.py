@@ -96,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.ablation",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--cache", type=Path, default=None)
-    parser.add_argument("--out", type=Path, default=Path("risk_eval") / "ablation.json")
+    parser.add_argument("--out", type=Path, default=Path("runs") / "risk_eval" / "ablation.json")
     parser.add_argument("--duration-s", type=float, default=180.0)
     parser.add_argument("--validation-seed", type=int, default=2)
     parser.add_argument("--test-seed", type=int, default=3)

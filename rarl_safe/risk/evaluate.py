@@ -153,10 +153,14 @@ def write_json(data: dict[str, Any], path: Path) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``rarl-safe risk-eval`` (shared by the CLI and :func:`main`)."""
-    parser.add_argument("--out", type=Path, default=Path("risk_eval"))
-    parser.add_argument("--duration-s", type=float, default=180.0)
-    parser.add_argument("--train-seeds", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--test-seeds", type=int, nargs="+", default=[3])
+    parser.add_argument("--out", type=Path, default=Path("runs") / "risk_eval",
+                        help="folder of metrics.json and reliability.png")
+    parser.add_argument("--duration-s", type=float, default=180.0,
+                        help="simulated seconds of each rollout")
+    parser.add_argument("--train-seeds", type=int, nargs="+", default=[1, 2],
+                        help="seeds of the rollouts the models are fitted on")
+    parser.add_argument("--test-seeds", type=int, nargs="+", default=[3],
+                        help="seeds of the rollouts they are scored on")
     parser.add_argument("--refit", action="store_true",
                         help="replace the shipped parameters with the ones fitted here")
     parser.add_argument("--cache", type=Path, default=None,

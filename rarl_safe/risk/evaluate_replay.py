@@ -142,7 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                      description=main.__doc__)
     parser.add_argument("--data", type=Path, default=Path("../shared/data"),
                         help="folder with commonroad-ngsim/ and ngsim-peachtree-sample/")
-    parser.add_argument("--out", type=Path, default=Path("risk_eval/replay_metrics.json"))
+    parser.add_argument("--out", type=Path, default=Path("runs/risk_eval/replay_metrics.json"))
     args = parser.parse_args(argv)
     metrics = replay_metrics(args.data, load_default_params(), RiskConfig())
     write_json(metrics, args.out)
