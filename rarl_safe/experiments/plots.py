@@ -213,6 +213,12 @@ def _grouped_bars(ax: Any, per_scenario: Table, figure: str, ylabel: str) -> Non
         ax.bar(xs, ys, width, yerr=np.array(errs).T if has_ci else None, capsize=2,
                color=_colour(method), alpha=1.0 if on else 0.45, hatch="" if on else "//",
                edgecolor="black", linewidth=0.3, label=variant_label(method, on))
+        for x, y in zip(xs, ys, strict=True):
+            if y == 0.0:  # a measured zero, not a missing bar: a coloured base and a "0"
+                ax.plot([x - width / 2, x + width / 2], [0, 0], color=_colour(method), lw=3,
+                        solid_capstyle="butt", zorder=3, clip_on=False)
+                ax.annotate("0", (x, 0), xytext=(0, 2), textcoords="offset points",
+                            ha="center", va="bottom", fontsize=7)
     ax.set_xticks(range(len(scenarios)), scenarios)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
@@ -224,8 +230,11 @@ def per_scenario_bars(per_scenario: Table, path: Path) -> None:
     fig, axes = plt.subplots(2, 1, figsize=(10, 7.5))
     _grouped_bars(axes[0], per_scenario, "collisions_per_episode", "collisions / episode")
     _grouped_bars(axes[1], per_scenario, "throughput_veh_per_h", "throughput [veh/h]")
-    axes[0].legend(fontsize=7, ncol=4, loc="best")
-    fig.suptitle("Per scenario (Table 4, 95 % CI over seeds; hatched: without shield)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=6, loc="lower center", frameon=False)
+    fig.suptitle("Per scenario (Table 4, 95 % CI over seeds; hatched: without shield; "
+                 "0: measured zero)")
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     _save(fig, path)
 
 

@@ -39,19 +39,23 @@ def _save(fig: Any, path: Path) -> None:
 def plot_risk(s: Samples, dt_s: float, cfg: ReplayConfig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
     vid = np.asarray(s.vehicle)
     risk = np.asarray(s.risk)
     peak = {v: float(risk[vid == v].max()) for v in set(s.vehicle)}
     chosen = sorted(peak, key=lambda v: -peak[v])[: cfg.plot_vehicles]
     time = np.asarray(s.step) * dt_s
-    for v in chosen:
+    # a distinct colour per line (tab10, then tab10 again dashed): no two lines look alike
+    colours = plt.get_cmap("tab10").colors
+    for k, v in enumerate(chosen):
         sel = vid == v
-        ax.plot(time[sel], risk[sel], lw=1.2, label=v)
-    ax.set(xlabel="time [s]", ylabel=f"risk ({cfg.risk_statistic})", yscale="log",
+        ax.plot(time[sel], risk[sel], lw=1.3, color=colours[k % 10],
+                ls=("-", "--", ":")[(k // 10) % 3], label=f"{v} (peak {peak[v]:.2f})")
+    top = max((peak[v] for v in chosen), default=1.0)
+    ax.set(xlabel="time [s]", ylabel=f"risk ({cfg.risk_statistic})", ylim=(0.0, top * 1.1),
            title=f"risk over time, the {len(chosen)} riskiest of {len(peak)} vehicles")
-    ax.set_ylim(max(float(risk.min()) if risk.size else 1e-4, 1e-4) * 0.8, 1.05)
-    ax.legend(fontsize=7, ncol=2, title="vehicle")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, title="vehicle", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     _save(fig, path)
 
@@ -82,9 +86,10 @@ def plot_interventions(s: Samples, summary: dict[str, Any], path: Path) -> None:
 def plot_highest_risk(scene: ReplayScene, risk: dict[str, float], focus: str,
                       lane_map: LaneMap | None, dt_s: float, path: Path) -> None:
     import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
     from matplotlib.patches import Polygon
 
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = plt.subplots(figsize=(9, 8))
     centre = scene.centre_m
     lo, hi = centre.min(axis=0) - 30.0, centre.max(axis=0) + 30.0
     if lane_map is not None:
@@ -93,21 +98,28 @@ def plot_highest_risk(scene: ReplayScene, risk: dict[str, float], focus: str,
             if (poly.max(axis=0) < lo).any() or (poly.min(axis=0) > hi).any():
                 continue
             ax.add_patch(Polygon(poly, closed=True, fc="0.92", ec="0.6", lw=0.5))
-    cmap = plt.get_cmap("RdYlGn_r")
+    cmap = plt.get_cmap("viridis")
+    values = [risk.get(v, 0.0) for v in scene.ids]
+    norm = Normalize(0.0, max(max(values, default=0.0), 1e-3))  # this scene's range
+    for f, lead in scene.pairs.tolist():
+        ax.annotate("", centre[lead], centre[f],
+                    arrowprops={"arrowstyle": "->", "lw": 0.6, "color": "0.4"})
     for i, vid in enumerate(scene.ids):
         h, half_l, half_w = scene.heading_rad[i], scene.length_m[i] / 2, scene.width_m[i] / 2
         fwd, left = np.array([np.cos(h), np.sin(h)]), np.array([-np.sin(h), np.cos(h)])
         corners = np.array([centre[i] + sx * half_l * fwd + sy * half_w * left
                             for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
-        r = risk.get(vid, 0.0)
-        ax.add_patch(Polygon(corners, closed=True, fc=cmap(min(r, 1.0)),
-                             ec="k", lw=2.0 if vid == focus else 0.5))
-        ax.annotate(f"{vid}\n{r:.2f}", centre[i], fontsize=7, ha="center")
-    for f, lead in scene.pairs.tolist():
-        ax.annotate("", centre[lead], centre[f], arrowprops={"arrowstyle": "->", "lw": 0.6})
+        ax.add_patch(Polygon(corners, closed=True, fc=cmap(norm(values[i])), zorder=3,
+                             ec="red" if vid == focus else "k", lw=2.0 if vid == focus else 0.5))
+        # the label beside the car, not over it
+        ax.annotate(vid, centre[i], xytext=(7, 7), textcoords="offset points", fontsize=7,
+                    zorder=4, bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8)
+    bar.set_label("risk")
     ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x [m]",
-           ylabel="y [m]", title=f"highest risk: vehicle {focus}, t = {scene.step * dt_s:.1f} s "
-                                 f"(segment {scene.segment}); arrows follower -> leader")
+           ylabel="y [m]", title=f"highest risk: vehicle {focus} (red outline, risk "
+                                 f"{risk.get(focus, 0.0):.2f}), t = {scene.step * dt_s:.1f} s "
+                                 f"(segment {scene.segment})\narrows: follower -> leader")
     fig.tight_layout()
     _save(fig, path)
 

@@ -123,6 +123,9 @@ def evaluate(train: Sequence[Rollout], calibration_seed: int, test: Sequence[Rol
 
 
 def plot(metrics: dict[str, Any], path: Path) -> bool:
+    """The reliability diagram (each model's observed rate against its mean prediction per
+    bin, ECE in the legend) over the number of test samples in each bin (log scale: the
+    high-probability bins hold few samples, so their points are noisy)."""
     try:
         import matplotlib
 
@@ -130,15 +133,31 @@ def plot(metrics: dict[str, Any], path: Path) -> bool:
         import matplotlib.pyplot as plt
     except ImportError:
         return False
-    fig, ax = plt.subplots(figsize=(5, 5))
-    ax.plot([0, 1], [0, 1], "k:", lw=1)
-    for name in (*MODEL_NAMES, "ensemble"):
+    names = (*MODEL_NAMES, "ensemble")
+    fig, (ax, counts) = plt.subplots(2, 1, figsize=(6, 7.5), sharex=True,
+                                     gridspec_kw={"height_ratios": (3, 1.3)})
+    ax.plot([0, 1], [0, 1], "k:", lw=1, label="perfectly calibrated")
+    n_bins = len(metrics[names[-1]]["reliability"]["count"])
+    width = 1.0 / n_bins / (len(names) + 1)
+    colours = plt.get_cmap("tab10").colors
+    for k, name in enumerate(names):
         rel = metrics[name]["reliability"]
-        keep = np.asarray(rel["count"]) > 0
+        count = np.asarray(rel["count"])
+        keep = count > 0
         ax.plot(np.asarray(rel["mean_predicted"])[keep], np.asarray(rel["observed_rate"])[keep],
-                "o-", label=name)
-    ax.set(xlabel="predicted conflict probability", ylabel="observed conflict rate")
-    ax.legend()
+                "o-", color=colours[k], ms=4, label=f"{name} (ECE {metrics[name]['ece']:.3f})")
+        left = np.arange(n_bins) / n_bins + (k + 0.5) * width
+        counts.bar(left, count, width=width, align="edge", color=colours[k])
+    data = metrics.get("data", {})
+    ax.set(ylabel="observed conflict rate", xlim=(0, 1), ylim=(0, 1),
+           title=f"reliability on {data.get('test_samples', '?')} test samples "
+                 f"(positive rate {data.get('test_positive_rate', float('nan')):.3f})")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    counts.set(xlabel="predicted conflict probability", ylabel="samples per bin", yscale="log")
+    counts.set_xticks(np.linspace(0, 1, n_bins + 1))
+    counts.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return True
