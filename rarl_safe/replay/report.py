@@ -46,7 +46,7 @@ def plot_risk(s: Samples, dt_s: float, cfg: ReplayConfig, path: Path) -> None:
     chosen = sorted(peak, key=lambda v: -peak[v])[: cfg.plot_vehicles]
     time = np.asarray(s.step) * dt_s
     # a distinct colour per line (tab10, then tab10 again dashed): no two lines look alike
-    colours = plt.get_cmap("tab10").colors
+    colours = [plt.get_cmap("tab10")(k) for k in range(10)]
     for k, v in enumerate(chosen):
         sel = vid == v
         ax.plot(time[sel], risk[sel], lw=1.3, color=colours[k % 10],

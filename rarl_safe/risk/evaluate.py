@@ -139,7 +139,7 @@ def plot(metrics: dict[str, Any], path: Path) -> bool:
     ax.plot([0, 1], [0, 1], "k:", lw=1, label="perfectly calibrated")
     n_bins = len(metrics[names[-1]]["reliability"]["count"])
     width = 1.0 / n_bins / (len(names) + 1)
-    colours = plt.get_cmap("tab10").colors
+    colours = [plt.get_cmap("tab10")(k) for k in range(10)]
     for k, name in enumerate(names):
         rel = metrics[name]["reliability"]
         count = np.asarray(rel["count"])
