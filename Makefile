@@ -34,16 +34,17 @@ test: lint
 test-slow: setup
 	$(BIN)/python -m pytest -q -m slow
 
+# Results go to $(BENCH_OUT) (default runs/bench, not tracked); the committed figures under
+# benchmarks/results/ change only when asked: `make bench BENCH_OUT=benchmarks/results`.
+# The last step marks every stated target MET or MISSED (exit status 1 if any is missed).
+BENCH_OUT ?= runs/bench
+BENCHMARKS := shield_latency risk_update env_step shield_mpc shield_sumo_closed_loop \
+	shield_controllers shield_highway_env junction_collisions train_throughput
+
 bench: setup
-	$(BIN)/python benchmarks/shield_latency.py
-	$(BIN)/python benchmarks/risk_update.py
-	$(BIN)/python benchmarks/env_step.py
-	$(BIN)/python benchmarks/shield_mpc.py
-	$(BIN)/python benchmarks/shield_sumo_closed_loop.py
-	$(BIN)/python benchmarks/shield_controllers.py
-	$(BIN)/python benchmarks/shield_highway_env.py
-	$(BIN)/python benchmarks/junction_collisions.py
-	$(BIN)/python benchmarks/train_throughput.py
+	mkdir -p $(BENCH_OUT)
+	for b in $(BENCHMARKS); do $(BIN)/python benchmarks/$$b.py --out $(BENCH_OUT)/$$b.json || exit 1; done
+	$(BIN)/python benchmarks/targets.py $(BENCH_OUT)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache .pytest_cache
