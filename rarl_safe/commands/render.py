@@ -6,7 +6,6 @@ refused lane changes marked, collisions flagged (docs/render.md)."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -40,8 +39,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from rarl_safe._progress import StepProgress
     from rarl_safe.recording import load_recording
     from rarl_safe.recording.render import RenderConfig, clip_frames, render
 
@@ -51,8 +49,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = RenderConfig(fps=args.fps, speedup=args.speedup, start_s=args.start_s,
                        end_s=args.end_s, follow=args.follow, window_m=args.window_m)
     total = len(clip_frames(recs[0], cfg))
-    with tqdm(total=total, desc="render", unit="frame", file=sys.stderr,
-              disable=not sys.stderr.isatty()) as bar:
+    with StepProgress(total, "render", "frame") as bar:
         frames = render(recs, args.out, cfg, progress=bar.update)
     size_kb = args.out.stat().st_size / 1024
     print(f"wrote {args.out} ({frames} frames at {cfg.fps:g} fps, {size_kb:.0f} KiB)")

@@ -55,8 +55,7 @@ def _default_out(args: argparse.Namespace) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from rarl_safe._progress import StepProgress
     from rarl_safe.controllers import ControllerError, make_controller
     from rarl_safe.shield import ShieldConfig
     from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield, table, write_outputs
@@ -78,8 +77,7 @@ def run(args: argparse.Namespace) -> int:
     for shielded in variants:
         run_cfg = ShieldRunConfig(**{**cfg.__dict__, "shielded": shielded})
         label = "shielded" if shielded else "unshielded"
-        with tqdm(total=cfg.steps, desc=label, unit="step", file=sys.stderr,
-                  disable=not sys.stderr.isatty()) as bar:
+        with StepProgress(cfg.steps, label, "step") as bar:
             try:
                 results[shielded] = run_shield(run_cfg, progress=bar.update,
                                                record=args.record)

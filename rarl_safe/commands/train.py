@@ -65,13 +65,16 @@ def _train(args: argparse.Namespace) -> int:
                    eval_every_steps=args.eval_every, eval_episodes=args.eval_episodes,
                    episode_s=args.episode_s, av_share=args.av_share, n_workers=args.workers,
                    config_overrides=parse_overrides(args.set))
+    from rarl_safe._progress import StepProgress
+
     run_dir = Path(args.out) / spec.run_id()
     print(f"run {spec.run_id()} -> {run_dir}")
+    with StepProgress(spec.total_env_steps, "train", "env step") as bar:
 
-    def progress(p: dict[str, Any]) -> None:
-        print(f"  {p['env_steps']}/{p['total_env_steps']} env steps", flush=True)
+        def progress(p: dict[str, Any]) -> None:  # at every checkpoint (30 s) or evaluation
+            bar.update(int(p["env_steps"]) - bar.n)
 
-    result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
+        result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
     last = result["evaluations"][-1]
     print(f"done in {result['wall_s']:.0f} s: return {last['return_mean']:.2f}, cost "
           f"{last['cost_mean']:.2f}, collisions {last['collisions_total']} "

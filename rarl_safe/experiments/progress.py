@@ -1,8 +1,13 @@
-"""The sweep's progress display: runs done, running, failed, and the estimated time left.
+"""The sweep's progress display: runs done, running, failed, and the estimated time left
+(:class:`StepProgress`, for any other long command, lives in :mod:`rarl_safe._progress`).
 
-On a terminal it is a tqdm bar whose position is the fraction of the sweep's environment steps
-done (finished runs count fully, running ones by their reported steps); otherwise (CI, a log
-file under nohup) a plain line every ``every_s`` seconds and at every change of the counts.
+On a terminal it is a tqdm bar; otherwise (CI, a log file under nohup) a plain line every
+``every_s`` seconds and at every change of the counts. The sweep's position is the fraction of
+its environment steps done (finished runs count fully, running ones by their reported steps);
+its time left, once a run has finished, comes from the finished runs' mean wall time (work of
+the same kind) rather than from the fraction: a run's first minute (imports, SUMO start-up,
+the first evaluation) reports few steps, which made the fraction-based estimate read hours
+for a sweep of half an hour.
 """
 
 from __future__ import annotations
@@ -12,26 +17,32 @@ import sys
 import time
 from typing import IO, Any
 
+from rarl_safe._progress import StepProgress, eta_s, format_duration
 
-def eta_s(elapsed_s: float, fraction_done: float) -> float:
-    """Seconds left if the rest goes at the average pace so far (inf before any progress)."""
-    if fraction_done <= 0.0:
-        return math.inf
-    if fraction_done >= 1.0:
-        return 0.0
-    return elapsed_s * (1.0 - fraction_done) / fraction_done
+__all__ = ["StepProgress", "SweepProgress", "eta_s", "format_duration"]
 
 
-def format_duration(seconds: float) -> str:
-    """``1h02m``, ``3m05s``, ``42s``, or ``?`` when unknown."""
-    if not math.isfinite(seconds):
-        return "?"
-    s = round(seconds)
-    if s >= 3600:
-        return f"{s // 3600}h{(s % 3600) // 60:02d}m"
-    if s >= 60:
-        return f"{s // 60}m{s % 60:02d}s"
-    return f"{s}s"
+class _Running(dict[str, float]):
+    """run id -> fraction done, remembering when each run started and how long finished ones
+    took (the sweep adds and pops entries; this keeps the clock)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.started: dict[str, float] = {}
+        self.durations: list[float] = []
+        self.most = 0
+
+    def __setitem__(self, run_id: str, fraction: float) -> None:
+        if run_id not in self:
+            self.started[run_id] = time.monotonic()
+        super().__setitem__(run_id, fraction)
+        self.most = max(self.most, len(self))
+
+    def pop(self, run_id: str, *default: Any) -> Any:
+        began = self.started.pop(run_id, None)
+        if began is not None and run_id in self:
+            self.durations.append(time.monotonic() - began)
+        return super().pop(run_id, *default)
 
 
 class SweepProgress:
@@ -44,7 +55,7 @@ class SweepProgress:
         self.skipped = skipped
         self.done = 0
         self.failed = 0
-        self.running: dict[str, float] = {}  # run id -> fraction of its env steps done
+        self.running: dict[str, float] = _Running()  # run id -> fraction of its env steps
         self.retries = 0
         self._stream = stream if stream is not None else sys.stderr
         self._every_s = every_s
@@ -63,10 +74,24 @@ class SweepProgress:
             return 1.0
         return min(1.0, (self.done + self.failed + sum(self.running.values())) / self.total)
 
+    def eta_s(self) -> float:
+        """Seconds left: from the finished runs' mean wall time once one has finished (each
+        running run needs the mean less its age, each queued one the mean, over as many
+        workers as ran at once), before that from the fraction of env steps done."""
+        running = self.running
+        now = time.monotonic()
+        if isinstance(running, _Running) and running.durations:
+            per_run = sum(running.durations) / len(running.durations)
+            queued = max(self.total - self.done - self.failed - len(running), 0)
+            left = sum(max(per_run - (now - running.started.get(r, now)), 0.0)
+                       for r in running) + queued * per_run
+            return left / max(running.most, 1)
+        return eta_s(now - self._start, self.fraction())
+
     def status_line(self) -> str:
         """The one-line summary shown to the user."""
         elapsed = time.monotonic() - self._start
-        left = eta_s(elapsed, self.fraction())
+        left = self.eta_s()
         parts = [
             f"runs: {self.done}/{self.total} done",
             f"{len(self.running)} running",

@@ -15,8 +15,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +46,11 @@ CONTEXT_SHIPPED = SHIPPED.parent / CONTEXT_PARAMS_FILE
 
 
 def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
-             cache: Path | None = None, mobil: bool = True) -> list[Rollout]:
+             cache: Path | None = None, mobil: bool = True,
+             progress: Callable[[int], None] | None = None) -> list[Rollout]:
     """Every scenario x demand x seed; read from / written to ``cache`` when given;
-    ``mobil``: the AVs change lanes by the reference MOBIL decision."""
+    ``mobil``: the AVs change lanes by the reference MOBIL decision; ``progress(1)`` after
+    each rollout."""
     out = []
     for s in SCENARIOS:
         for d in DEMANDS:
@@ -57,11 +60,13 @@ def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
                         else None)
                 if path is not None and path.is_file():
                     out.append(Rollout.load(path))
-                    continue
-                run = collect_rollout(s, d, seed, duration_s, cfg, mobil=mobil)
-                if path is not None:
-                    run.save(path)
-                out.append(run)
+                else:
+                    run = collect_rollout(s, d, seed, duration_s, cfg, mobil=mobil)
+                    if path is not None:
+                        run.save(path)
+                    out.append(run)
+                if progress is not None:
+                    progress(1)
     return out
 
 
@@ -204,10 +209,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Collect rollouts, fit, evaluate and write ``metrics.json`` (and plots) to ``args.out``."""
+    from rarl_safe._progress import StepProgress
+
     cfg = RiskConfig()
     mobil = not getattr(args, "no_mobil", False)
-    train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache, mobil)
-    test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache, mobil)
+    count = len(SCENARIOS) * len(DEMANDS) * (len(args.train_seeds) + len(args.test_seeds))
+    with StepProgress(count, "SUMO rollouts", "rollout") as bar:
+        train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache, mobil, bar.update)
+        test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache, mobil, bar.update)
+    print("fitting and scoring the risk models ...", file=sys.stderr, flush=True)
     source = (f"SUMO {list(SCENARIOS)} x {list(DEMANDS)}, seeds {args.train_seeds} "
               f"(calibration seed {args.train_seeds[-1]}), {args.duration_s:.0f} s each, "
               f"reference IDM{'' if not mobil else ' + MOBIL'} AVs, labels {cfg.labels}")
