@@ -83,7 +83,20 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError(f"--timeout must be positive, got {args.timeout}")
     cfg = load_config(args.config, unchecked=args.unchecked)
     only = tuple(args.lemma) if args.lemma else None
-    report = verify_config(cfg, timeout, only=only)
+    from rarl_safe._progress import StepProgress
+
+    bars: list[StepProgress] = []
+
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(StepProgress(total, "verify", "lemma"))
+        bars[0].update(done - bars[0].n)
+
+    try:
+        report = verify_config(cfg, timeout, only=only, progress=progress)
+    finally:
+        for bar in bars:
+            bar.close()
     json_path, md_path = write_report(report, args.out)
     for r in [*report.lemmas, *report.findings]:
         tag = " (finding, outside the verdict)" if r.advisory else ""

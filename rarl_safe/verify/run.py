@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -124,11 +125,13 @@ def verify_config(
     timeout_s: float = DEFAULT_TIMEOUT_S,
     only: tuple[str, ...] | None = None,
     stop_at_failure: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> VerifyReport:
     """Decide every lemma (or those named in ``only``, with what they require) for ``cfg``.
 
     ``stop_at_failure`` stops after the first guarantee lemma that is not PROVED (enough to
     refuse a configuration); the report then lists only the lemmas decided so far.
+    ``progress(done, total)`` after each lemma.
     """
     start = time.perf_counter()
     sym, lemmas = build_lemmas(cfg)
@@ -147,6 +150,8 @@ def verify_config(
     results: list[LemmaResult] = []
     for lemma in lemmas:
         results.append(run_lemma(lemma, timeout_s))
+        if progress is not None:
+            progress(len(results), selected)
         if stop_at_failure and not lemma.advisory and results[-1].result != PROVED:
             break
     lemmas = lemmas[: len(results)]
