@@ -121,6 +121,31 @@ class Recorder:
         self._time.append(float(time_s))
         self._start.append(self._start[-1] + n)
 
+    def mark(self, ids: Sequence[str], *, intervened: ArrayLike | None = None,
+             fallback: ArrayLike | None = None,
+             lane_change_refused: ArrayLike | None = None) -> None:
+        """Set flags of vehicles ``ids`` in the last frame, for a loop that learns what the
+        shield did only after the step (e.g. from a wrapper's ``infos``); an id not in that
+        frame is an error."""
+        if not self._time:
+            raise ValueError("mark before the first frame")
+        frame = len(self._time) - 1
+        where = {int(v): k for k, v in enumerate(self._cols["vehicle"][frame].tolist())}
+        rows = []
+        for vid in ids:
+            k = where.get(self._index.get(vid, -1))
+            if k is None:
+                raise ValueError(f"vehicle {vid!r} is not in the last frame")
+            rows.append(k)
+        flags = self._cols["flags"][frame]
+        for bit, values, name in ((INTERVENED, intervened, "intervened"),
+                                  (FALLBACK, fallback, "fallback"),
+                                  (LANE_CHANGE_REFUSED, lane_change_refused,
+                                   "lane_change_refused")):
+            if values is not None:
+                on = _bool(values, len(rows), name)
+                flags[np.asarray(rows, dtype=np.int64)[on]] |= bit
+
     def collision(self, collider: str, victim: str, at_fault: str | None) -> None:
         """A collision during the last frame's step: both vehicles get the COLLIDED flag in
         that frame; the event is placed at the victim's (else the collider's) centre."""

@@ -13,6 +13,7 @@ import pytest
 from rarl_safe.recording import (
     COLLIDED,
     CONTROLLED,
+    FALLBACK,
     INTERVENED,
     Recorder,
     load_recording,
@@ -41,6 +42,16 @@ def test_recorder_arrays_and_collision_flags() -> None:
     assert r.collision_frame.tolist() == [1]
     assert r.collision_vehicles.tolist() == [[2, 1]] and r.collision_at_fault.tolist() == [-1]
     assert r.collision_xy_m.tolist() == [[11.0, 0.0]]  # at the victim
+
+
+def test_mark_sets_flags_of_the_last_frame_afterwards() -> None:
+    rec = _two_frames()
+    rec.mark(["c", "b"], intervened=[True, False], fallback=[False, True])
+    r = rec.recording()
+    assert r.flags[3] & INTERVENED and not r.flags[2] & INTERVENED
+    assert r.flags[2] & FALLBACK and not r.flags[3] & FALLBACK
+    with pytest.raises(ValueError, match="vehicle 'a' is not in the last frame"):
+        rec.mark(["a"], intervened=[True])
 
 
 def test_recorder_rejects_misaligned_arrays() -> None:
