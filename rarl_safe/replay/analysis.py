@@ -13,6 +13,7 @@ the safe set) and the recognised and motion-derived contexts.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -111,9 +112,11 @@ def shield_scene(scene: ReplayScene, ego: int) -> Scene:
                  conflicts)
 
 
-def replay(t: Trajectories, lane_map: LaneMap | None, cfg: ReplayConfig
+def replay(t: Trajectories, lane_map: LaneMap | None, cfg: ReplayConfig,
+           progress: Callable[[int], None] | None = None,
            ) -> tuple[Samples, list[ReplayScene], dict[str, Any]]:
-    """Run the recording; the samples, the scenes (for plots) and counts of what was skipped."""
+    """Run the recording; the samples, the scenes (for plots) and counts of what was skipped.
+    ``progress(1)`` after each recorded step."""
     shield = Shield(replace(cfg.shield, dt_s=t.dt_s))
     est = RiskEstimator(load_default_params(), np.random.default_rng(cfg.seed), cfg.risk)
     recogniser = ContextRecogniser(dt_s=t.dt_s)
@@ -179,6 +182,8 @@ def replay(t: Trajectories, lane_map: LaneMap | None, cfg: ReplayConfig
             out.lane_change_refused.append(refused)
             out.context.append(int(context[i]))
             out.derived_context.append(int(derived[i]))
+        if progress is not None:
+            progress(1)
     return out, scenes, {
         "dropped_rows": dict(t.dropped),
         "recorded_leader_absent": sum(sc.recorded_leader_absent for sc in scenes),

@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rarl_safe.replay.analysis import replay
 from rarl_safe.replay.config import ReplayConfig
 from rarl_safe.replay.recording import save_replay_recording
@@ -19,9 +21,14 @@ def run_replay(path: Path | str, out: Path | str, map_path: Path | str | None = 
     map), replay it and write replay.json, report.md and the plots into ``out``; returns the
     content of replay.json. ``record``: also write ``out/recording.npz``
     (:mod:`rarl_safe.replay.recording`) for ``rarl-safe render``."""
+    from rarl_safe._progress import StepProgress
+
     cfg = cfg or ReplayConfig()
     table, lane_map, fmt = load_recording(path, map_path)
-    samples, scenes, extra = replay(table, lane_map, cfg)
+    seg = table.segments
+    steps = len(np.unique(seg * (int(table.step.max()) + 2) + table.step)) if table.n_rows else 0
+    with StepProgress(steps, "replay", "step") as bar:
+        samples, scenes, extra = replay(table, lane_map, cfg, bar.update)
     summary = summarise(table, samples, cfg, fmt, extra)
     if map_path is not None:
         summary["map"] = str(map_path)
