@@ -67,6 +67,20 @@ def test_real_data_without_network_renders(tmp_path: Path) -> None:
     assert frames_of(out)[0] == 20
 
 
+def test_replay_with_lanelets_renders(tmp_path: Path) -> None:
+    base = tiny(net=False)
+    rec = Recorder({"source": "replay", "file": "x.xml"}, dt_s=0.1,
+                   lanes=[[[-100, 0], [0, 0]], [[-100, -3.5], [0, -3.5]]])  # left, right bound
+    for k in range(base.frames):
+        rows = base.rows(k)
+        rec.frame(float(base.time_s[k]), base.vehicle_ids[base.vehicle[rows]].tolist(),
+                  base.centre_m[rows], base.heading_rad[rows], base.length_m[rows],
+                  base.width_m[rows], base.speed_mps[rows], risk=base.risk[rows])
+    path = rec.recording().save(tmp_path / "lanelets.npz")
+    assert main(["render", str(path), "--out", str(tmp_path / "l.gif")]) == 0
+    assert frames_of(tmp_path / "l.gif")[0] == 10
+
+
 def test_view_fits_the_vehicles_on_a_compact_road() -> None:
     rec = tiny()
     cfg = RenderConfig()
