@@ -162,14 +162,14 @@ def _risk_norm(recs: Sequence[Recording]) -> Any:
     return PowerNorm(0.5, 0.0, min(1.0, max(0.05, math.ceil(top * 20) / 20)))
 
 
-def _legend(fig: Any, columns: int) -> None:
+def _legend(fig: Any, columns: int, controlled: bool) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     style: dict[str, Any] = {"ls": "none", "ms": 8}
     handles = [
-        Patch(fc="#9fd39a", ec="k", lw=1.4, label="controlled"),
-        Patch(fc="#9fd39a", ec="0.5", lw=0.3, label="human"),
+        *([Patch(fc="#9fd39a", ec="k", lw=1.4, label="controlled")] if controlled else []),
+        Patch(fc="#9fd39a", ec="0.5", lw=0.3, label="human" if controlled else "vehicle"),
         Line2D([], [], marker="o", mfc="none", mec=MARKERS["intervened"]["edgecolors"],
                label="shield intervened", **style),
         Line2D([], [], marker="s", mfc="none", mec=MARKERS["fallback"]["edgecolors"],
@@ -225,7 +225,7 @@ def render(recs: Sequence[Recording], out: Path, cfg: RenderConfig,
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=cax)
     bar.set_label("posterior risk", fontsize=8)
     bar.ax.tick_params(labelsize=7)
-    _legend(fig, 6 if n > 1 else 3)
+    _legend(fig, 6 if n > 1 else 3, any(bool((r.flags & CONTROLLED).any()) for r in recs))
 
     def draw(k: int) -> None:
         for p, (panel, f) in enumerate(zip(panels, frames, strict=True)):
