@@ -19,14 +19,17 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "recogniser against labels derived from the recorded motion, and write replay.json, "
         "report.md and PNG plots to --out.")
     parser.add_argument("file", type=Path, help="the recording")
-    parser.add_argument("--out", type=Path, default=Path("replay_out"),
-                        help="output folder (default replay_out)")
+    parser.add_argument("--out", type=Path, default=Path("runs") / "replay",
+                        help="output folder (default runs/replay)")
     parser.add_argument("--map", type=Path, default=None, dest="map_path",
                         help="Lanelet2 .osm map of an INTERACTION track file")
     parser.add_argument("--seed", type=int, default=0, help="risk estimator seed (default 0)")
     parser.add_argument("--risk-statistic", choices=("mean", "upper_quantile"),
                         default="upper_quantile",
                         help="posterior statistic the shield takes (default upper_quantile)")
+    parser.add_argument("--record", action="store_true",
+                        help="also write every step's vehicle states, risk and the shield's "
+                             "verdicts to OUT/recording.npz for 'rarl-safe render'")
     parser.set_defaults(handler=_run)
 
 
@@ -34,11 +37,12 @@ def _run(args: argparse.Namespace) -> int:
     from rarl_safe.replay import ReplayConfig, run_replay
 
     cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
-    summary = run_replay(args.file, args.out, args.map_path, cfg)
+    summary = run_replay(args.file, args.out, args.map_path, cfg, record=args.record)
     keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
     print(json.dumps({k: summary[k] for k in keys}))
     ctx = summary["context"]
     if ctx.get("samples"):
         print(f"context accuracy {ctx['accuracy']:.3f} on {ctx['samples']} vehicle-steps")
-    print(f"wrote {args.out / 'replay.json'}, report.md and plots")
+    print(f"wrote {args.out / 'replay.json'}, report.md and plots"
+          + (f", {args.out / 'recording.npz'}" if args.record else ""))
     return 0

@@ -23,8 +23,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description=__doc__,
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--scenario", required=True, choices=list_scenarios())
-    p.add_argument("--demand", default="medium", choices=DEMAND_LEVELS)
+    p.add_argument("--scenario", required=True, choices=list_scenarios(),
+                   help="scenario id ('rarl-safe scenarios' lists them)")
+    p.add_argument("--demand", default="medium", choices=DEMAND_LEVELS,
+                   help="demand level (vehicles per hour of each entry)")
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="sumo (SUMO's Krauss + LC2013, aggressive), idm (IDM + MOBIL), random, "
                         "careless (mostly full throttle), or a Python callable "
@@ -32,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         "(accel, lane_change) (docs/tutorial_shield.md)")
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
                    help="simulation steps of 0.1 s")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the demand, SUMO, the controller and the risk filter")
     p.add_argument("--no-shield", action="store_true",
                    help="also run the same seed without the shield and report it under "
                         "'unshielded'")
@@ -40,6 +43,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="share of the vehicles that the controller drives")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/shield/SCENARIO__DEMAND__CONTROLLER__sSEED)")
+    p.add_argument("--record", action="store_true",
+                   help="also write every step's vehicle states to DIR/recording.npz (and "
+                        "recording_unshielded.npz) for 'rarl-safe render'")
     p.set_defaults(handler=run)
 
 
@@ -49,8 +55,7 @@ def _default_out(args: argparse.Namespace) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from rarl_safe._progress import StepProgress
     from rarl_safe.controllers import ControllerError, make_controller
     from rarl_safe.shield import ShieldConfig
     from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield, table, write_outputs
@@ -72,15 +77,19 @@ def run(args: argparse.Namespace) -> int:
     for shielded in variants:
         run_cfg = ShieldRunConfig(**{**cfg.__dict__, "shielded": shielded})
         label = "shielded" if shielded else "unshielded"
-        with tqdm(total=cfg.steps, desc=label, unit="step", file=sys.stderr,
-                  disable=not sys.stderr.isatty()) as bar:
+        with StepProgress(cfg.steps, label, "step") as bar:
             try:
-                results[shielded] = run_shield(run_cfg, progress=bar.update)
+                results[shielded] = run_shield(run_cfg, progress=bar.update,
+                                               record=args.record)
             except ControllerError as err:
                 print(f"rarl-safe shield: error: {err}", file=sys.stderr)
                 return 2
     shielded_res, unshielded_res = results[True], results.get(False)
     paths = write_outputs(out_dir, shielded_res, unshielded_res)
+    for shielded, res in results.items():
+        if "recording" in res:
+            name = "recording.npz" if shielded else "recording_unshielded.npz"
+            paths.append(res["recording"].save(out_dir / name))
     print(table(shielded_res, unshielded_res))
     for v in shielded_res["at_fault_events"][:10]:
         print(f"  at fault (shielded): t={v['time_s']:.1f} s {v['at_fault']} [{v['rule']}] "

@@ -17,13 +17,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--scenario", default="highway-merge-v0",
                    help="scenario id (or toy-constrained-v0)")
     p.add_argument("--demand", default="medium", help="low, medium or heavy")
-    p.add_argument("--shield", choices=("on", "off"), default="on")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--shield", choices=("on", "off"), default="on",
+                   help="train with the shield between the policy and the vehicles")
+    p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument("--steps", type=int, default=20_000, help="training environment steps")
     p.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=3)
+    p.add_argument("--eval-episodes", type=int, default=3,
+                   help="episodes per evaluation (fixed evaluation seeds)")
     p.add_argument("--episode-s", type=float, default=60.0, help="simulated seconds per episode")
-    p.add_argument("--av-share", type=float, default=0.3)
+    p.add_argument("--av-share", type=float, default=0.3,
+                   help="share of the vehicles that the policy drives")
     p.add_argument("--workers", type=int, default=1, help="parallel SUMO processes")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="method config override (VALUE parsed as JSON, else a string); "
@@ -62,13 +65,16 @@ def _train(args: argparse.Namespace) -> int:
                    eval_every_steps=args.eval_every, eval_episodes=args.eval_episodes,
                    episode_s=args.episode_s, av_share=args.av_share, n_workers=args.workers,
                    config_overrides=parse_overrides(args.set))
+    from rarl_safe._progress import StepProgress
+
     run_dir = Path(args.out) / spec.run_id()
     print(f"run {spec.run_id()} -> {run_dir}")
+    with StepProgress(spec.total_env_steps, "train", "env step") as bar:
 
-    def progress(p: dict[str, Any]) -> None:
-        print(f"  {p['env_steps']}/{p['total_env_steps']} env steps", flush=True)
+        def progress(p: dict[str, Any]) -> None:  # at every checkpoint (30 s) or evaluation
+            bar.update(int(p["env_steps"]) - bar.n)
 
-    result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
+        result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
     last = result["evaluations"][-1]
     print(f"done in {result['wall_s']:.0f} s: return {last['return_mean']:.2f}, cost "
           f"{last['cost_mean']:.2f}, collisions {last['collisions_total']} "

@@ -15,8 +15,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +46,11 @@ CONTEXT_SHIPPED = SHIPPED.parent / CONTEXT_PARAMS_FILE
 
 
 def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
-             cache: Path | None = None, mobil: bool = True) -> list[Rollout]:
+             cache: Path | None = None, mobil: bool = True,
+             progress: Callable[[int], None] | None = None) -> list[Rollout]:
     """Every scenario x demand x seed; read from / written to ``cache`` when given;
-    ``mobil``: the AVs change lanes by the reference MOBIL decision."""
+    ``mobil``: the AVs change lanes by the reference MOBIL decision; ``progress(1)`` after
+    each rollout."""
     out = []
     for s in SCENARIOS:
         for d in DEMANDS:
@@ -57,11 +60,13 @@ def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
                         else None)
                 if path is not None and path.is_file():
                     out.append(Rollout.load(path))
-                    continue
-                run = collect_rollout(s, d, seed, duration_s, cfg, mobil=mobil)
-                if path is not None:
-                    run.save(path)
-                out.append(run)
+                else:
+                    run = collect_rollout(s, d, seed, duration_s, cfg, mobil=mobil)
+                    if path is not None:
+                        run.save(path)
+                    out.append(run)
+                if progress is not None:
+                    progress(1)
     return out
 
 
@@ -123,6 +128,9 @@ def evaluate(train: Sequence[Rollout], calibration_seed: int, test: Sequence[Rol
 
 
 def plot(metrics: dict[str, Any], path: Path) -> bool:
+    """The reliability diagram (each model's observed rate against its mean prediction per
+    bin, ECE in the legend) over the number of test samples in each bin (log scale: the
+    high-probability bins hold few samples, so their points are noisy)."""
     try:
         import matplotlib
 
@@ -130,15 +138,31 @@ def plot(metrics: dict[str, Any], path: Path) -> bool:
         import matplotlib.pyplot as plt
     except ImportError:
         return False
-    fig, ax = plt.subplots(figsize=(5, 5))
-    ax.plot([0, 1], [0, 1], "k:", lw=1)
-    for name in (*MODEL_NAMES, "ensemble"):
+    names = (*MODEL_NAMES, "ensemble")
+    fig, (ax, counts) = plt.subplots(2, 1, figsize=(6, 7.5), sharex=True,
+                                     gridspec_kw={"height_ratios": (3, 1.3)})
+    ax.plot([0, 1], [0, 1], "k:", lw=1, label="perfectly calibrated")
+    n_bins = len(metrics[names[-1]]["reliability"]["count"])
+    width = 1.0 / n_bins / (len(names) + 1)
+    colours = [plt.get_cmap("tab10")(k) for k in range(10)]
+    for k, name in enumerate(names):
         rel = metrics[name]["reliability"]
-        keep = np.asarray(rel["count"]) > 0
+        count = np.asarray(rel["count"])
+        keep = count > 0
         ax.plot(np.asarray(rel["mean_predicted"])[keep], np.asarray(rel["observed_rate"])[keep],
-                "o-", label=name)
-    ax.set(xlabel="predicted conflict probability", ylabel="observed conflict rate")
-    ax.legend()
+                "o-", color=colours[k], ms=4, label=f"{name} (ECE {metrics[name]['ece']:.3f})")
+        left = np.arange(n_bins) / n_bins + (k + 0.5) * width
+        counts.bar(left, count, width=width, align="edge", color=colours[k])
+    data = metrics.get("data", {})
+    ax.set(ylabel="observed conflict rate", xlim=(0, 1), ylim=(0, 1),
+           title=f"reliability on {data.get('test_samples', '?')} test samples "
+                 f"(positive rate {data.get('test_positive_rate', float('nan')):.3f})")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    counts.set(xlabel="predicted conflict probability", ylabel="samples per bin", yscale="log")
+    counts.set_xticks(np.linspace(0, 1, n_bins + 1))
+    counts.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return True
@@ -153,10 +177,14 @@ def write_json(data: dict[str, Any], path: Path) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``rarl-safe risk-eval`` (shared by the CLI and :func:`main`)."""
-    parser.add_argument("--out", type=Path, default=Path("risk_eval"))
-    parser.add_argument("--duration-s", type=float, default=180.0)
-    parser.add_argument("--train-seeds", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--test-seeds", type=int, nargs="+", default=[3])
+    parser.add_argument("--out", type=Path, default=Path("runs") / "risk_eval",
+                        help="folder of metrics.json and reliability.png")
+    parser.add_argument("--duration-s", type=float, default=180.0,
+                        help="simulated seconds of each rollout")
+    parser.add_argument("--train-seeds", type=int, nargs="+", default=[1, 2],
+                        help="seeds of the rollouts the models are fitted on")
+    parser.add_argument("--test-seeds", type=int, nargs="+", default=[3],
+                        help="seeds of the rollouts they are scored on")
     parser.add_argument("--refit", action="store_true",
                         help="replace the shipped parameters with the ones fitted here")
     parser.add_argument("--cache", type=Path, default=None,
@@ -181,10 +209,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Collect rollouts, fit, evaluate and write ``metrics.json`` (and plots) to ``args.out``."""
+    from rarl_safe._progress import StepProgress
+
     cfg = RiskConfig()
     mobil = not getattr(args, "no_mobil", False)
-    train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache, mobil)
-    test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache, mobil)
+    count = len(SCENARIOS) * len(DEMANDS) * (len(args.train_seeds) + len(args.test_seeds))
+    with StepProgress(count, "SUMO rollouts", "rollout") as bar:
+        train = rollouts(args.train_seeds, args.duration_s, cfg, args.cache, mobil, bar.update)
+        test = rollouts(args.test_seeds, args.duration_s, cfg, args.cache, mobil, bar.update)
+    print("fitting and scoring the risk models ...", file=sys.stderr, flush=True)
     source = (f"SUMO {list(SCENARIOS)} x {list(DEMANDS)}, seeds {args.train_seeds} "
               f"(calibration seed {args.train_seeds[-1]}), {args.duration_s:.0f} s each, "
               f"reference IDM{'' if not mobil else ' + MOBIL'} AVs, labels {cfg.labels}")
