@@ -95,11 +95,9 @@ def _run(args: argparse.Namespace) -> int:
         elif r.result == "UNKNOWN":
             extra = f"  ({r.reason})"
         print(f"{r.result:8s} {r.seconds:7.2f} s  {r.name}{tag}{extra}")
-    verdict = (
-        "every guarantee PROVED"
-        if report.proved
-        else ("NOT verified: " + ", ".join(f"{r.name} {r.result}" for r in report.failing()))
-    )
+    for text in report.refused:
+        print(f"REFUSED  {text}")
+    verdict = report.verdict()
     findings = [r for r in report.findings if r.result != "PROVED"]
     if findings:
         verdict += (

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rarl_safe._config import config_from_dict
+from rarl_safe.shield.ranges import validate as validate_fields
 
 FloatArray = NDArray[np.float64]
 
@@ -45,45 +45,8 @@ class RiskSchedule:
     """Exponent p of the interpolation ``r**p`` (1 = linear, > 1 = margins rise late)."""
 
     def __post_init__(self) -> None:
-        for name in (
-            "standstill_gap_m",
-            "response_time_s",
-            "decay_rate",
-            "comfort_brake_mps2",
-            "conflict_margin_s",
-        ):
-            pair = getattr(self, name)
-            if len(pair) != 2 or not all(math.isfinite(float(x)) for x in pair):
-                raise ValueError(f"RiskSchedule.{name} must be two finite numbers, got {pair!r}")
-        gap0, gap1 = self.standstill_gap_m
-        if not 0.0 < gap0 <= gap1:
-            raise ValueError(
-                f"RiskSchedule.standstill_gap_m must satisfy 0 < low <= high, got {(gap0, gap1)}"
-            )
-        tau0, tau1 = self.response_time_s
-        if not 0.0 <= tau0 <= tau1:
-            raise ValueError(
-                f"RiskSchedule.response_time_s must satisfy 0 <= low <= high, got {(tau0, tau1)}"
-            )
-        g0, g1 = self.decay_rate
-        if not (0.0 < g1 <= g0 <= 1.0):
-            raise ValueError(
-                "RiskSchedule.decay_rate must satisfy 0 < high-risk value <= low-risk value <= 1, "
-                f"got {(g0, g1)}"
-            )
-        m0, m1 = self.conflict_margin_s
-        if not (0.0 <= m0 <= m1):
-            raise ValueError(
-                f"RiskSchedule.conflict_margin_s must satisfy 0 <= low <= high, got {(m0, m1)}"
-            )
-        c0, c1 = self.comfort_brake_mps2
-        if not (0.0 < c1 <= c0):
-            raise ValueError(
-                "RiskSchedule.comfort_brake_mps2 must satisfy 0 < high-risk value <= low-risk "
-                f"value, got {(c0, c1)}"
-            )
-        if not (math.isfinite(self.shape) and self.shape > 0.0):
-            raise ValueError(f"RiskSchedule.shape must be a positive number, got {self.shape!r}")
+        # Types and ranges from the declared table (rarl_safe/shield/ranges.py, docs/shield.md).
+        validate_fields(self)
 
     def _interp(self, pair: tuple[float, float], risk: FloatArray) -> FloatArray:
         weight = risk if self.shape == 1.0 else risk**self.shape
@@ -153,50 +116,9 @@ class ShieldConfig:
     """The risk schedule of the margins."""
 
     def __post_init__(self) -> None:
-        for name in (
-            "dt_s",
-            "accel_min_mps2",
-            "accel_max_mps2",
-            "speed_max_mps",
-            "lane_change_duration_s",
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"ShieldConfig.{name} must be a finite number, got {value!r}")
-        if self.dt_s <= 0.0:
-            raise ValueError(f"ShieldConfig.dt_s must be positive, got {self.dt_s}")
-        if self.accel_min_mps2 >= 0.0:
-            raise ValueError(
-                f"ShieldConfig.accel_min_mps2 must be negative (braking), got {self.accel_min_mps2}"
-            )
-        if self.accel_max_mps2 < 0.0:
-            raise ValueError(f"ShieldConfig.accel_max_mps2 must be >= 0, got {self.accel_max_mps2}")
-        if self.speed_max_mps <= 0.0:
-            raise ValueError(
-                f"ShieldConfig.speed_max_mps must be positive, got {self.speed_max_mps}"
-            )
-        if self.leader_brake_mps2 is not None:
-            lb = self.leader_brake_mps2
-            if not math.isfinite(lb) or lb < -self.accel_min_mps2:
-                raise ValueError(
-                    f"ShieldConfig.leader_brake_mps2={lb!r} is gentler than the follower's maximum "
-                    f"braking {-self.accel_min_mps2}; the guarantee needs leader_brake_mps2 >= "
-                    f"{-self.accel_min_mps2}"
-                )
-        if self.risk.response_time_s[0] < 0.5 * self.dt_s:
-            raise ValueError(
-                f"RiskSchedule.response_time_s low value {self.risk.response_time_s[0]} s is "
-                f"below dt_s / 2 = {0.5 * self.dt_s} s, which the fallback guarantee needs "
-                "(docs/shield.md)"
-            )
-        if not (isinstance(self.sweep_limit, int) and self.sweep_limit >= 1):
-            raise ValueError(
-                f"ShieldConfig.sweep_limit must be an int >= 1, got {self.sweep_limit!r}"
-            )
-        for name in ("qp_margin_mps2", "check_tol_mps2", "repair_tol_mps2"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"ShieldConfig.{name} must be >= 0, got {value!r}")
+        # Types and ranges, including those between fields (leader_brake_mps2 >= B_F,
+        # response time >= dt_s / 2, ...), from the declared table (rarl_safe/shield/ranges.py).
+        validate_fields(self)
 
     @property
     def brake_mps2(self) -> float:

@@ -250,7 +250,7 @@ class PredictiveShield:
             cand = np.zeros(full.n_vehicles)
             cand[ctrl_idx] = np.minimum(np.maximum(first, a_lo_full[ctrl_idx]), a_hi_full[ctrl_idx])
             worst = float(rows.violation(cand).max())
-            if worst <= cfg.check_tol_mps2:
+            if worst <= 0.0:  # a smaller miss than check_tol is lowered too (shield.py)
                 accel, status, fallback = cand, "mpc", np.zeros_like(fallback)
             elif worst <= cfg.repair_tol_mps2:  # solver tolerance: the one-step sweep lowers it
                 plain = Scene(full.speed_mps, full.controlled, full.pairs, full.gap_m)

@@ -175,7 +175,10 @@ class Shield:
             with_comfort = self._filter_comfort(clipped, a_lo, a_hi, ctrl, rows, w, comfort)
         if with_comfort is not None:
             accel, solution, fallback, status = with_comfort
-        elif rows.size and rows.violation(clipped).max() > cfg.check_tol_mps2:
+        # A proposal is returned unchanged only if it satisfies every row up to the rounding
+        # of evaluating it: one missing a row by more, however little, is lowered to the
+        # bound (the lemmas cover commands that satisfy the rows).
+        elif rows.size and _misses_rows(rows, clipped):
             upper = a_hi if cfg.allow_speedup else np.maximum(clipped, a_lo)
             settled = None
             if cfg.closed_form and not cfg.allow_speedup:
@@ -185,7 +188,7 @@ class Shield:
             else:
                 accel, solution, fallback, status = self._solve(clipped, upper, a_lo, ctrl, rows, w)
             viol = rows.violation(accel)
-            if viol.max() > cfg.check_tol_mps2:
+            if viol.max() > 0.0:
                 accel = _repair(accel, viol, rows, a_lo, cfg)
                 broken = rows.violation(accel) > cfg.check_tol_mps2
                 if any_true(broken):
@@ -257,7 +260,7 @@ class Shield:
                 accel, fallback, status = star.copy(), np.zeros(n, dtype=bool), "closed_form"
             accel = np.where(ctrl, clip(accel, lower, upper), 0.0)
         viol = rows.violation(accel) if rows.size else np.zeros(0)
-        if viol.size and viol.max() > cfg.check_tol_mps2:  # own safety first: lower followers
+        if viol.size and viol.max() > 0.0:  # own safety first: lower followers
             accel = _repair(accel, viol, rows, a_lo, cfg)
             broken = rows.violation(accel) > cfg.check_tol_mps2
             if any_true(broken):
@@ -337,6 +340,20 @@ class Shield:
         return accel, solution, fallback, "qp"
 
 
+#: A row evaluated in floats is off by at most a few units in the last place of its terms.
+_ROUNDING = 8.0 * float(np.finfo(np.float64).eps)
+
+
+def _misses_rows(rows: barrier.Rows, accel: FloatArray) -> bool:
+    """Does ``accel`` miss a row by more than the rounding of evaluating that row?"""
+    viol = rows.violation(accel)
+    if viol.max() <= 0.0:  # the common case, at the cost of the plain check
+        return False
+    ext = with_zero(accel)
+    scale = np.abs(ext[rows.follower]) + np.abs(rows.kappa * ext[rows.leader]) + np.abs(rows.bound)
+    return any_true(viol > _ROUNDING * scale)
+
+
 def _greatest_feasible(
     clipped: FloatArray, a_lo: FloatArray, rows: barrier.Rows, sweep_limit: int
 ) -> FloatArray | None:
@@ -372,17 +389,23 @@ def _repair(
     Solvers stop at a tolerance (and OSQP's polishing fails on degenerate corners,
     e.g. every vehicle at maximum braking). Lowering a follower only tightens rows
     in which it leads, so a few vectorised sweeps settle; the result is checked
-    again afterwards, and anything left broken falls back.
+    again afterwards, and anything left broken falls back. Every positive miss is
+    repaired, however small: what the final check then lets through at
+    ``check_tol_mps2`` is rounding, not a solver's miss (docs/verify.md, assumptions).
     """
-    if viol.max() > cfg.repair_tol_mps2:
-        return accel  # too far off to be a tolerance effect: the caller falls back
+    # A row missed by more than repair_tol_mps2 is no tolerance effect: its component falls
+    # back (the caller's check); every other miss is repaired.
+    fixable = viol <= cfg.repair_tol_mps2
     for _ in range(sweeps):
-        bad = viol > cfg.check_tol_mps2
+        bad = (viol > 0.0) & fixable
         if not any_true(bad):
             break
         lead = with_zero(accel)[rows.leader]
         limit = accel.copy()
         np.minimum.at(limit, rows.follower[bad], (rows.bound + rows.kappa * lead)[bad])
-        accel = np.maximum(limit, a_lo)
+        lowered = np.maximum(limit, a_lo)
+        if np.array_equal(lowered, accel):
+            break  # settled: what is left is rounding (or a row no command in the box meets)
+        accel = lowered
         viol = rows.violation(accel)
     return accel

@@ -86,6 +86,7 @@ def store_verdict(cfg: ShieldConfig, report: VerifyReport) -> Path:
     verdict = {
         "key": key,
         "proved": report.proved,
+        "refused": list(report.refused),
         "complete": report.complete,
         "seconds": report.seconds,
         "lemmas": [
@@ -108,12 +109,14 @@ def require_verified(cfg: ShieldConfig, timeout_s: float = DEFAULT_TIMEOUT_S) ->
     verdict = cached_verdict(cfg, timeout_s)
     if not verdict["proved"]:
         failing = [x for x in verdict["lemmas"] if x["result"] != "PROVED"]
-        detail = "; ".join(
+        parts = [f"outside its declared range: {text}" for text in verdict.get("refused", [])]
+        parts += [
             f"{x['name']} {x['result']}"
             + (f" (counterexample {x['counterexample']})" if x["counterexample"] else "")
             + (f" ({x['reason']})" if x["reason"] and not x["counterexample"] else "")
             for x in failing
-        )
+        ]
+        detail = "; ".join(parts)
         raise VerificationError(
             f"Shield(verified=True): the configuration does not pass `rarl-safe verify`: {detail}"
         )

@@ -48,17 +48,17 @@ def _fmt(cex: dict[str, float] | None) -> str:
 
 def to_markdown(report: VerifyReport) -> str:
     """The report as a Markdown page."""
-    verdict = (
-        "every guarantee PROVED"
-        if report.proved
-        else ("NOT verified: " + ", ".join(f"{r.name} {r.result}" for r in report.failing()))
-    )
     lines = [
         "# rarl-safe verify",
         "",
-        f"Verdict: **{verdict}**. {len(report.lemmas)} lemmas in {report.seconds:.1f} s "
+        f"Verdict: **{report.verdict()}**. {len(report.lemmas)} lemmas in {report.seconds:.1f} s "
         f"(z3 {report.z3_version}, at most {report.timeout_s:g} s per lemma).",
         "",
+    ]
+    if report.refused:
+        lines += ["## Refused: fields outside their declared ranges", ""]
+        lines += [f"- {text}" for text in report.refused] + [""]
+    lines += [
         "| lemma | result | seconds | statement |",
         "| --- | --- | --- | --- |",
     ]

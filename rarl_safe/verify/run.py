@@ -11,6 +11,7 @@ import z3
 
 from rarl_safe._config import config_to_dict
 from rarl_safe.shield.config import ShieldConfig
+from rarl_safe.shield.ranges import problems as range_problems
 from rarl_safe.verify.engine import PROVED, Lemma, LemmaResult, resolve_requirements, run_lemma
 from rarl_safe.verify.lemmas import longitudinal_lemmas
 from rarl_safe.verify.lemmas_manoeuvre import (
@@ -39,8 +40,15 @@ ASSUMPTIONS = (
     "Risk: any value in [0, 1], the same in the current and the next step (a risk increase "
     "can leave the safe set; the shield then recovers, which these lemmas do not cover).",
     "Numbers: every configuration float is taken at its shortest decimal value as an exact "
-    "rational; floating-point rounding of the shield's numpy code, its check tolerance "
-    "check_tol_mps2 and the solver path (qp_margin_mps2, repair) are not modelled.",
+    "rational; floating-point rounding of the shield's numpy code is not modelled. The shield "
+    "lowers every follower whose row an answer misses (by any positive amount) to the row's "
+    "bound, so the check tolerance check_tol_mps2 (at most 1e-6 m/s^2, validated) only lets "
+    "rounding through; qp_margin_mps2 and repair only change how an answer is found.",
+    "Configuration: every field inside its declared range (rarl_safe/shield/ranges.py, "
+    "docs/shield.md); a configuration outside it is refused (verify.json: refused).",
+    "Conflict zones: the other vehicle accelerates towards the zone at most at "
+    "conflict_other_accel_mps2 (>= accel_max_mps2, validated); the lemmas cover the vehicle "
+    "that yields, the order of the two relies on this bound.",
     "Lane change, human target-lane follower: it reacts within tau(r) of the ego's risk and "
     "then brakes at b_c(r); the ego brakes no harder than b_c(r) during the manoeuvre.",
 )
@@ -60,22 +68,35 @@ class VerifyReport:
     box: dict[str, Any]
     findings: list[LemmaResult] = field(default_factory=list)
     """Advisory checks of secondary claims (outside the verdict)."""
+    refused: list[str] = field(default_factory=list)
+    """Fields outside their declared ranges (rarl_safe/shield/ranges.py): the configuration
+    is NOT verified, whatever the lemmas say (they do not model these fields' effect)."""
     assumptions: tuple[str, ...] = ASSUMPTIONS
     z3_version: str = field(default_factory=z3.get_version_string)
 
     @property
     def proved(self) -> bool:
-        """True when every lemma is PROVED."""
-        return all(r.result == PROVED for r in self.lemmas)
+        """True when the configuration is inside its declared ranges and every lemma is PROVED."""
+        return not self.refused and all(r.result == PROVED for r in self.lemmas)
 
     def failing(self) -> list[LemmaResult]:
         """Lemmas that are not PROVED."""
         return [r for r in self.lemmas if r.result != PROVED]
 
+    def verdict(self) -> str:
+        """The verdict in words (the CLI's last line and verify.md's first)."""
+        if self.proved:
+            return "every guarantee PROVED"
+        parts = [f"{r.name} {r.result}" for r in self.failing()]
+        if self.refused:
+            parts.insert(0, f"{len(self.refused)} field(s) outside the declared ranges")
+        return "NOT verified: " + ", ".join(parts)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data for verify.json."""
         return {
             "proved": self.proved,
+            "refused": list(self.refused),
             "complete": self.complete,
             "config": self.config,
             "parameter_box": self.box,
@@ -86,6 +107,20 @@ class VerifyReport:
             "lemmas": [r.to_dict() for r in self.lemmas],
             "findings": [r.to_dict() for r in self.findings],
         }
+
+
+def range_check(cfg: ShieldConfig) -> list[str]:
+    """Every field of ``cfg`` outside its declared range (empty when all are inside).
+
+    The lemmas are proved for a configuration inside the table of rarl_safe/shield/ranges.py
+    (tolerances, assumptions about other vehicles, manoeuvre durations are not lemma
+    variables), so one outside it is never reported verified, even built ``--unchecked``.
+    A value of the wrong type is bad input: ValueError naming the field.
+    """
+    wrong = range_problems(cfg, types_only=True)
+    if wrong:
+        raise ValueError("cannot verify: " + "; ".join(wrong))
+    return range_problems(cfg)
 
 
 def build_lemmas(cfg: ShieldConfig) -> tuple[SymbolicShield, list[Lemma]]:
@@ -131,6 +166,7 @@ def verify_config(
     refuse a configuration); the report then lists only the lemmas decided so far.
     """
     start = time.perf_counter()
+    refused = range_check(cfg)  # first: a wrong type is bad input before any z3 term is built
     sym, lemmas = build_lemmas(cfg)
     if only is not None:
         unknown = sorted(set(only) - {lem.name for lem in lemmas})
@@ -165,4 +201,5 @@ def verify_config(
         timeout_s=timeout_s,
         seconds=time.perf_counter() - start,
         box=parameter_box(cfg),
+        refused=refused,
     )
