@@ -167,8 +167,10 @@ class HighwayEnvShield(gym.Wrapper[Any, Any, Any, Any]):
     def default_config(base: Any) -> ShieldConfig:
         """One simulation frame per shield step, highway-env's actuation and top speed."""
         freq = float(base.config.get("simulation_frequency", 15))
+        # The other vehicle at a conflict is assumed to accelerate at least as hard as a
+        # controlled one can (docs/shield.md, ranges).
         return ShieldConfig(dt_s=1.0 / freq, accel_min_mps2=-6.0, accel_max_mps2=6.0,
-                            speed_max_mps=40.0)
+                            speed_max_mps=40.0, conflict_other_accel_mps2=6.0)
 
     @staticmethod
     def _zero() -> dict[str, float]:
