@@ -10,6 +10,7 @@ belongs, is an error naming the field, never coerced (:func:`type_problem`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import numbers
 import types
 import typing
@@ -109,10 +110,15 @@ def _tuple_problem(args: tuple[Any, ...], value: Any) -> str | None:
     return None
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def check_field_types(obj: Any) -> None:
     """Raise :class:`ConfigTypeError` naming the first field of the dataclass instance ``obj``
     whose value does not have the field's annotated type (see :func:`type_problem`)."""
-    hints = typing.get_type_hints(type(obj))
+    hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
         problem = type_problem(hints.get(f.name, Any), getattr(obj, f.name))
         if problem:
@@ -132,7 +138,7 @@ def config_from_dict(cls: type[ConfigT], values: Mapping[str, Any], *, where: st
     unknown = sorted(set(values) - set(fields))
     if unknown:
         raise ValueError(f"{label}: unknown key(s) {unknown}; valid keys are {sorted(fields)}")
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         nested = _nested_dataclass(cls, name, fields[name].type)
@@ -162,6 +168,6 @@ def _lists(value: Any) -> Any:
 
 
 def _nested_dataclass(cls: type, name: str, field_type: Any) -> type | None:
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     hinted = hints.get(name, field_type)
     return hinted if isinstance(hinted, type) and dataclasses.is_dataclass(hinted) else None

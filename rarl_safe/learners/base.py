@@ -62,6 +62,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from rarl_safe._config import check_field_types
+
 #: Context labels of ``scenarios.sumo.Context`` (0..7); -1 marks "no label".
 N_CONTEXTS = 8
 
@@ -93,6 +95,7 @@ class CommonConfig:
     """torch intra-op threads per process (small networks: 1 is fastest on 2 cores)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         if self.learn_from not in ("executed", "proposed"):
             raise ValueError(f"learn_from must be 'executed' or 'proposed', got "
                              f"{self.learn_from!r}")

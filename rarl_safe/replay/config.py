@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from itertools import pairwise
 from typing import Any
 
-from rarl_safe._config import config_from_dict
+from rarl_safe._config import check_field_types, config_from_dict
 from rarl_safe.risk.config import STATISTICS, RiskConfig
 from rarl_safe.shield.config import ShieldConfig
 
@@ -34,6 +34,7 @@ class ReplayConfig:
     """Risk estimator configuration (the shipped parameters are used)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         if self.risk_statistic not in STATISTICS:
             raise ValueError(f"ReplayConfig.risk_statistic must be one of {STATISTICS}, got "
                              f"{self.risk_statistic!r}")

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from rarl_safe._config import config_from_dict
+from rarl_safe._config import check_field_types, config_from_dict
 
 #: Statistics of the posterior that the shield and the learners may take.
 STATISTICS: tuple[str, ...] = ("mean", "upper_quantile")
@@ -65,6 +65,7 @@ class FeatureConfig:
     """Whether stationary obstacles (leader -1: red lights, stop lines) count as leaders."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         _positive(self, "neighbourhood_radius_m", "sensor_range_m", "vehicle_half_width_m",
                   "min_gap_m", "inverse_ttc_cap_per_s", "time_headway_cap_s", "drac_cap_mps2",
                   "barrier_cap_m")
@@ -92,6 +93,7 @@ class AggressivenessConfig:
     behaviour changes is tracked and the posterior never collapses on one cell."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         for name in ("time_headway_grid_s", "max_accel_grid_mps2", "desired_speed_grid_mps"):
             _grid(self, name)
         _positive(self, "comfortable_decel_mps2", "standstill_gap_m", "accel_noise_mps2")
@@ -120,6 +122,7 @@ class ParticleFilterConfig:
     the walk's stationary spread ``walk_std / sqrt(1 - (1 - mean_reversion)^2)``."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         if self.prior_logit_std is None and self.mean_reversion == 0.0:
             raise ValueError("ParticleFilterConfig.prior_logit_std must be set when "
                              "mean_reversion is 0 (a pure random walk has no stationary spread)")
@@ -145,6 +148,7 @@ class KalmanConfig:
     """Variance of a newly seen vehicle's risk."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         _positive(self, "process_var", "initial_var")
         _unit_interval(self, "mean_reversion")
 
@@ -166,6 +170,7 @@ class EnsembleConfig:
     uncertainty widens the margins) or "mean"."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         w_ok = self.weights is None or (len(self.weights) == 3 and all(
             math.isfinite(w) and w >= 0.0 for w in self.weights) and sum(self.weights) > 0.0)
         if not w_ok:
@@ -188,6 +193,7 @@ class LabelConfig:
     """A conflict within (t, t + horizon] labels step t positive [s]."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         _positive(self, "ttc_threshold_s", "horizon_s")
 
 
@@ -211,6 +217,7 @@ class RiskConfig:
     """Future-conflict label."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         _positive(self, "dt_s")
 
     @classmethod

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rarl_safe._config import config_from_dict
+from rarl_safe._config import check_field_types, config_from_dict
 from rarl_safe.shield.ranges import validate as validate_fields
 
 FloatArray = NDArray[np.float64]
@@ -45,7 +45,9 @@ class RiskSchedule:
     """Exponent p of the interpolation ``r**p`` (1 = linear, > 1 = margins rise late)."""
 
     def __post_init__(self) -> None:
-        # Types and ranges from the declared table (rarl_safe/shield/ranges.py, docs/shield.md).
+        # Types (every field, declared or not), then the declared table's ranges
+        # (rarl_safe/shield/ranges.py, docs/shield.md).
+        check_field_types(self)
         validate_fields(self)
 
     def _interp(self, pair: tuple[float, float], risk: FloatArray) -> FloatArray:
@@ -116,8 +118,9 @@ class ShieldConfig:
     """The risk schedule of the margins."""
 
     def __post_init__(self) -> None:
-        # Types and ranges, including those between fields (leader_brake_mps2 >= B_F,
-        # response time >= dt_s / 2, ...), from the declared table (rarl_safe/shield/ranges.py).
+        # Types (every field), then the declared table's ranges, including those between
+        # fields (leader_brake_mps2 >= B_F, response time >= dt_s / 2, ...): ranges.py.
+        check_field_types(self)
         validate_fields(self)
 
     @property

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rarl_safe._config import check_field_types
 from rarl_safe.shield.barrier import (
     Rows,
     actuation_interval,
@@ -61,6 +62,7 @@ class MPCConfig:
     conservative than the one-step shield). Recovering relations: ``h_k >= h_{k-1}`` either way."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         if not (isinstance(self.horizon_steps, int) and self.horizon_steps >= 1):
             raise ValueError(
                 f"MPCConfig.horizon_steps must be an int >= 1, got {self.horizon_steps}"

@@ -100,8 +100,9 @@ FIELD_RANGES: tuple[FieldRange, ...] = (
        "Maximum braking of a car: about 1.2 g on racing tyres, at least 2 m/s^2 for any road "
        "vehicle.", low=-12.0, high=-2.0),
     FieldRange(_SHIELD, "accel_max_mps2", "float", "m/s^2", _CONST,
-       "Largest acceleration a road vehicle reaches (about 1 g for the fastest cars).",
-       low=0.0, high=10.0),
+       "Largest acceleration a road vehicle reaches: from 0.5 m/s^2 (a loaded truck; at 0 z3 "
+       "could not decide lane_change_comfort in 30 s) to about 1 g for the fastest cars.",
+       low=0.5, high=10.0),
     FieldRange(_SHIELD, "speed_max_mps", "float", "m/s", _CONST,
        "Speed limit of controlled vehicles, up to 252 km/h.", low=1.0, high=70.0),
     FieldRange(_SHIELD, "leader_brake_mps2", "optional_float", "m/s^2", _CONST,

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe._config import check_field_types
 from rarl_safe.shield import Scene, Shield, ShieldResult
 from rarl_safe.shield.barrier import step_exact
 
@@ -38,6 +39,9 @@ class PlatoonConfig:
     """Per-step probability that the leader starts an emergency stop."""
     brake_steps: tuple[int, int] = (10, 60)
     """Range of the number of steps an emergency stop lasts."""
+
+    def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
 
 
 @dataclass

@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from rarl_safe._config import check_field_types
+
 
 @dataclass(frozen=True)
 class LagrangeConfig:
@@ -35,6 +37,7 @@ class LagrangeConfig:
     """Exponential smoothing of the cost for the derivative term (PID)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         if self.mode not in ("gradient", "pid"):
             raise ValueError(f"lagrange mode must be 'gradient' or 'pid', got {self.mode!r}")
         if self.upper_bound <= 0 or not 0 <= self.init <= self.upper_bound:

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from rarl_safe._config import config_from_dict
+from rarl_safe._config import check_field_types, config_from_dict
 from scenarios import DEMAND_LEVELS, list_scenarios
 
 
@@ -35,6 +35,7 @@ class ShieldRunConfig:
     """Give the shield the junction conflict relations (intersections, roundabouts, merges)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # strict: a wrong type is never coerced
         if self.scenario not in list_scenarios():
             raise ValueError(f"unknown scenario {self.scenario!r}; choose one of "
                              f"{', '.join(list_scenarios())}")
