@@ -10,7 +10,6 @@ belongs, is an error naming the field, never coerced (:func:`type_problem`).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import numbers
 import types
 import typing
@@ -110,9 +109,14 @@ def _tuple_problem(args: tuple[Any, ...], value: Any) -> str | None:
     return None
 
 
-@functools.cache
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    """The resolved annotations of ``cls`` (cached: configs are built in loops too)."""
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
 
 
 def check_field_types(obj: Any) -> None:
