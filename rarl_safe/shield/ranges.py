@@ -58,8 +58,6 @@ class FieldRange:
     """Smallest accepted value (None: no lower bound, or not numeric)."""
     high: float | None = None
     """Largest accepted value."""
-    low_open: bool = False
-    """The lower bound itself is excluded."""
     at_least: str | None = None
     """A :data:`DERIVED` quantity of the ShieldConfig the value may not be below (for a pair:
     its low-risk value)."""
@@ -77,7 +75,7 @@ class FieldRange:
             return "true or false" if self.kind == "bool" else "a valid RiskSchedule"
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "+inf" if self.high is None else f"{self.high:g}"
-        text = f"{'(' if self.low_open else '['}{lo}, {hi}]"
+        text = f"[{lo}, {hi}]"
         text += f" {self.unit}" if self.unit else ""
         if self.kind == "pair":
             text = f"two values in {text}"
@@ -182,7 +180,7 @@ def _interval_problem(entry: FieldRange, value: Any, floor: float | None) -> str
     nums = _values(entry, value)
     unit = f" {entry.unit}" if entry.unit else ""
     for x in nums:
-        low_ok = entry.low is None or (x > entry.low if entry.low_open else x >= entry.low)
+        low_ok = entry.low is None or x >= entry.low
         high_ok = entry.high is None or x <= entry.high
         if not (math.isfinite(x) and low_ok and high_ok):
             return (
