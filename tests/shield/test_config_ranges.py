@@ -35,6 +35,8 @@ from tests.shield.edge_checks import (
 DATACLASSES = (ShieldConfig, RiskSchedule)
 NUMERIC = [e for e in FIELD_RANGES if e.is_numeric]
 EDGES = [(e, side) for e in NUMERIC for side in ("low", "high")]
+#: A bool's two values are its edges.
+SWITCHES = [(e, value) for e in FIELD_RANGES if e.kind == "bool" for value in (False, True)]
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -118,14 +120,35 @@ def test_verify_refuses_a_configuration_just_outside(entry: FieldRange, side: st
 @pytest.mark.parametrize(("entry", "side"), EDGES, ids=_id)
 def test_closed_loop_at_the_edge(entry: FieldRange, side: str) -> None:
     cfg = with_field(entry, edge_value(entry, side))
-    for risk in (0.0, 1.0):
-        for leader in ("obstacle", "human", "chain"):
-            follow_closed_loop(cfg, risk, leader)
+    # A solver-path field acts on the QP: run the loops through it too.
+    configs = [cfg]
+    if entry.proof == "solver path":
+        configs.append(dataclasses.replace(cfg, closed_form=False))
+    for each in configs:
+        for risk in (0.0, 1.0):
+            for leader in ("obstacle", "human", "chain"):
+                follow_closed_loop(each, risk, leader)
     if entry.name in ("conflict_other_accel_mps2", "conflict_margin_s", "accel_max_mps2"):
         orders = {tuple(conflict_closed_loop(cfg, m)) for m in (20.0, 60.0, 120.0, 200.0)}
         assert (1, 0) in orders, "the human with priority never went first"
     if entry.name in ("lane_change_duration_s", "comfort_brake_mps2", "dt_s"):
         assert lane_change_manoeuvre(cfg) > 0
+
+
+@pytest.mark.parametrize(("entry", "value"), SWITCHES, ids=_id)
+def test_closed_loop_with_each_switch(entry: FieldRange, value: bool) -> None:
+    cfg = ShieldConfig(**{entry.name: value})
+    for risk in (0.0, 1.0):
+        for leader in ("obstacle", "human", "chain"):
+            follow_closed_loop(cfg, risk, leader)
+
+
+def test_every_entry_gets_an_edge_check() -> None:
+    checked = {e.name for e, _ in EDGES} | {e.name for e, _ in SWITCHES}
+    for entry in FIELD_RANGES:
+        assert entry.name in checked or entry.kind == "schedule", (
+            f"{entry.owner}.{entry.name} (kind {entry.kind!r}) gets no edge check here"
+        )
 
 
 @pytest.mark.parametrize(
@@ -178,4 +201,11 @@ def test_docs_show_the_declared_table() -> None:
 @pytest.mark.parametrize(("entry", "side"), EDGES, ids=_id)
 def test_every_lemma_is_proved_at_the_edge(entry: FieldRange, side: str) -> None:
     report = verify_config(with_field(entry, edge_value(entry, side)))
+    assert report.proved, [(r.name, r.result, r.reason) for r in report.failing()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("entry", "value"), SWITCHES, ids=_id)
+def test_every_lemma_is_proved_with_each_switch(entry: FieldRange, value: bool) -> None:
+    report = verify_config(ShieldConfig(**{entry.name: value}))
     assert report.proved, [(r.name, r.result, r.reason) for r in report.failing()]
