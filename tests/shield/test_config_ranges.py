@@ -137,7 +137,7 @@ def test_closed_loop_at_the_edge(entry: FieldRange, side: str) -> None:
 
 @pytest.mark.parametrize(("entry", "value"), SWITCHES, ids=_id)
 def test_closed_loop_with_each_switch(entry: FieldRange, value: bool) -> None:
-    cfg = ShieldConfig(**{entry.name: value})
+    cfg = ShieldConfig(**{entry.name: value})  # type: ignore[arg-type]
     for risk in (0.0, 1.0):
         for leader in ("obstacle", "human", "chain"):
             follow_closed_loop(cfg, risk, leader)
@@ -207,5 +207,5 @@ def test_every_lemma_is_proved_at_the_edge(entry: FieldRange, side: str) -> None
 @pytest.mark.slow
 @pytest.mark.parametrize(("entry", "value"), SWITCHES, ids=_id)
 def test_every_lemma_is_proved_with_each_switch(entry: FieldRange, value: bool) -> None:
-    report = verify_config(ShieldConfig(**{entry.name: value}))
+    report = verify_config(ShieldConfig(**{entry.name: value}))  # type: ignore[arg-type]
     assert report.proved, [(r.name, r.result, r.reason) for r in report.failing()]
