@@ -63,7 +63,7 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 def _risk_eval(args: argparse.Namespace) -> int:
-    from rarl_safe.risk import evaluate
+    from rarl_safe.risk.offline import evaluate
 
     return evaluate.run(args)
 
@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the risk models, and write metrics.json (AUROC, Brier, ECE per model and the TTC "
         "baseline, context accuracy) and the reliability diagram to --out.",
     )
-    from rarl_safe.risk.evaluate import add_arguments
+    from rarl_safe.risk.offline.evaluate import add_arguments
 
     add_arguments(risk_eval)
     risk_eval.set_defaults(handler=_risk_eval)

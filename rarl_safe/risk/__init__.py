@@ -3,7 +3,7 @@ update, calibrated logistic model and their ensemble. Imports numpy and numba (n
 SUMO)."""
 
 # first: importing it removes stale compiled kernels before any is loaded (see the module)
-import rarl_safe.risk._kernel_cache  # noqa: F401
+import rarl_safe.risk.kernels._cache_guard  # noqa: F401
 from rarl_safe.risk.config import (
     AggressivenessConfig,
     EnsembleConfig,

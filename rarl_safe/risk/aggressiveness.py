@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_idm import (
+from rarl_safe.risk.config import AggressivenessConfig
+from rarl_safe.risk.kernels.idm import (
     EMERGENCY_DECEL_MPS2,
     PREV_CLOSING,
     PREV_GAP,
@@ -34,7 +35,6 @@ from rarl_safe.risk._kernels_idm import (
     pack_idm,
     tracker_update_kernel,
 )
-from rarl_safe.risk.config import AggressivenessConfig
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -62,7 +62,7 @@ def _vectors(h: int, **arrays: NDArray[Any]) -> list[NDArray[Any]]:
 class AggressivenessTracker:
     """Grid posteriors over IDM parameters, one per human vehicle id.
 
-    The state of step t is one fresh (H, G + 5) array (``_kernels_idm``: the log-posteriors,
+    The state of step t is one fresh (H, G + 5) array (``kernels.idm``: the log-posteriors,
     then what each vehicle's next acceleration answers, then its score), never written after
     its step: :attr:`log_posterior` of one step stays valid after the next.
     """
@@ -87,7 +87,7 @@ class AggressivenessTracker:
                                   cfg.comfortable_decel_mps2, cfg.standstill_gap_m,
                                   cfg.accel_noise_mps2, cfg.forgetting,
                                   float(self._log_uniform), self._prior_score, self.grid_score)
-        """The kernels' constants (``_kernels_idm.pack_idm``): the grid's axes (a product grid,
+        """The kernels' constants (``kernels.idm.pack_idm``): the grid's axes (a product grid,
         desired speed fastest), the scalars of ``cfg`` and the grid's scores."""
         self._n_grid = size
         self.ids: tuple[str, ...] = ()

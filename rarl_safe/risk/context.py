@@ -134,8 +134,8 @@ class ContextParams:
                 or [tuple(e) for e in data.get("bin_edges", [])]
                 != [EDGES_BY_NAME[n] for n in names]):
             raise ValueError("context parameters do not match this version's features, "
-                             "classes or bins: refit them (python -m rarl_safe.risk.evaluate "
-                             "--refit)")
+                             "classes or bins: refit them "
+                             "(python -m rarl_safe.risk.offline.evaluate --refit)")
         weights = np.asarray(data["weights"], dtype=float)
         size = n_basis(names)
         if weights.shape != (size, len(CONTEXT_NAMES)) or not np.isfinite(weights).all():
@@ -185,7 +185,7 @@ def load_default_context_params() -> ContextParams:
     text = resources.files("rarl_safe.risk").joinpath("data", CONTEXT_PARAMS_FILE)
     if not text.is_file():
         raise FileNotFoundError(f"no shipped context recogniser at rarl_safe/risk/data/"
-                                f"{CONTEXT_PARAMS_FILE}: python -m rarl_safe.risk.evaluate "
+                                f"{CONTEXT_PARAMS_FILE}: python -m rarl_safe.risk.offline.evaluate "
                                 "--refit")
     return ContextParams.from_json_dict(json.loads(text.read_text()))
 

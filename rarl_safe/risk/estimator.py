@@ -7,7 +7,6 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_estimator import estimator_step
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import (
     RiskEstimate,
@@ -19,6 +18,7 @@ from rarl_safe.risk.estimate import (
 from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
 from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF, Projection, pack_estimator
 from rarl_safe.risk.kalman import KalmanRisk
+from rarl_safe.risk.kernels.estimator import estimator_step
 from rarl_safe.risk.params import RiskParams
 from rarl_safe.risk.particle import ParticleFilter
 from rarl_safe.risk.scene import RiskScene, check_scene

@@ -5,7 +5,7 @@ standstill gets the benign end of each range (no risk), never inf or NaN.
 
 Speed: at the scene sizes of a rollout (tens of vehicles) the cost was the number of calls,
 so one compiled call per step does the per-relation features, the closest vehicle leaders,
-the IDM posterior update and the dense neighbourhood (``_kernels_features.extract_kernel``;
+the IDM posterior update and the dense neighbourhood (``kernels.features.extract_kernel``;
 the numpy implementation is kept in ``tests/risk/reference_features.py`` and the kernels are
 tested against it). Above :data:`DENSE_MAX` vehicles the neighbours come from a sorted grid
 (``neighbours.py``, O(N log N)) instead of the dense (N, N) distances.
@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_features import DENSE_MAX, extract_kernel, pack_features
-from rarl_safe.risk._kernels_idm import SCORE, STATE_EXTRA
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig, FeatureConfig
+from rarl_safe.risk.kernels.features import DENSE_MAX, extract_kernel, pack_features
+from rarl_safe.risk.kernels.idm import SCORE, STATE_EXTRA
 from rarl_safe.risk.neighbours import sparse_neighbourhood
 from rarl_safe.risk.scene import CheckedScene, RiskScene, check_scene
 from rarl_safe.shield.config import ShieldConfig

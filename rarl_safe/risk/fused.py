@@ -1,5 +1,5 @@
 """The estimator's per-step constants for its one compiled call (``RiskEstimator._update``,
-``_kernels_estimator.estimator_step``).
+``kernels.estimator.estimator_step``).
 
 Every linear function of the standardised features ``z`` that the members read (the particle
 filter's tempered log likelihood ratio, the Kalman update's weighted measurement, the logistic
@@ -17,7 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_estimator import (
+from rarl_safe.risk.calibration import PROB_FLOOR
+from rarl_safe.risk.kalman import KalmanRisk
+from rarl_safe.risk.kernels.estimator import (
     E_FLOOR,
     E_KF_BASE,
     E_KF_INFORMATION,
@@ -32,8 +34,6 @@ from rarl_safe.risk._kernels_estimator import (
     E_SIZE,
     E_WEIGHT,
 )
-from rarl_safe.risk.calibration import PROB_FLOOR
-from rarl_safe.risk.kalman import KalmanRisk
 from rarl_safe.risk.params import RiskParams
 
 FloatArray = NDArray[np.float64]
@@ -79,7 +79,7 @@ class Projection:
 
 def pack_estimator(kalman: KalmanRisk, logistic_z: float, maps: FloatArray,
                    run: list[bool], weights: FloatArray) -> FloatArray:
-    """The ``_kernels_estimator.E_*`` constants: the Kalman update's, the logistic member's
+    """The ``kernels.estimator.E_*`` constants: the Kalman update's, the logistic member's
     quantile factor ``logistic_z``, the members' (3, 2) calibration ``maps`` ``[a, b]``
     (applied to the members that ``run`` unless the identity), the run flags and the
     normalised ensemble ``weights`` (3,)."""

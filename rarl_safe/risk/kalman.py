@@ -20,9 +20,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_estimator import kalman_step
 from rarl_safe.risk.config import KalmanConfig
 from rarl_safe.risk.estimate import ModelEstimate, member_buffer, normal_quantile
+from rarl_safe.risk.kernels.estimator import kalman_step
 from rarl_safe.risk.params import RiskParams
 from rarl_safe.risk.tracking import realign
 

@@ -3,7 +3,7 @@
 Neighbours of a vehicle are the other vehicles within ``neighbourhood_radius_m`` of its front
 bumper (Euclidean). Up to :data:`DENSE_MAX` vehicles one compiled loop goes over all (N, N)
 distances and, for the occlusion, over each vehicle's neighbour pairs (inside the step's one
-kernel call, ``_kernels_features.extract_kernel``; :func:`dense_neighbourhood` runs it alone);
+kernel call, ``kernels.features.extract_kernel``; :func:`dense_neighbourhood` runs it alone);
 above, the neighbour pairs come from a grid of cells of the radius's size, sorted by cell
 (O(N log N)), and each vehicle's neighbours are packed into a (N, width) table. Both write the
 same values into columns 3, 4, 6 and 7 of the feature matrix (the speed variance's sums
@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_features import DENSE_MAX, dense_neighbourhood_kernel
 from rarl_safe.risk.config import FeatureConfig
+from rarl_safe.risk.kernels.features import DENSE_MAX, dense_neighbourhood_kernel
 from rarl_safe.risk.scene import CheckedScene
 
 FloatArray = NDArray[np.float64]
@@ -40,7 +40,7 @@ def dense_neighbourhood(scene: CheckedScene, cfg: FeatureConfig, score: FloatArr
                         out: FloatArray) -> None:
     """Neighbourhood features of up to :data:`DENSE_MAX` vehicles into ``out`` (N, F), from
     the (N,) aggressiveness scores (0 for AVs): the dense part of the step's kernel alone
-    (``_kernels_features``; the speed moments' sums in BLAS's order, as the recorded results
+    (``kernels.features``; the speed moments' sums in BLAS's order, as the recorded results
     have them)."""
     radius = cfg.neighbourhood_radius_m
     dense_neighbourhood_kernel(scene.xy_m, scene.lane_index,

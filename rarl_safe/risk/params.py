@@ -1,7 +1,8 @@
 """Fitted parameters of the likelihood, Kalman and logistic models, and their JSON form.
 
 All models work on standardised features ``z = (x - feature_mean) / feature_std``. The
-defaults ship as ``rarl_safe/risk/data/risk_params.json`` (written by ``rarl_safe.risk.fit``).
+defaults ship as ``rarl_safe/risk/data/risk_params.json`` (written by
+``rarl_safe.risk.offline.fit``).
 """
 
 from __future__ import annotations
@@ -145,5 +146,5 @@ def load_default_params() -> RiskParams:
     if not text.is_file():
         raise FileNotFoundError(
             f"no shipped risk parameters at rarl_safe/risk/data/{DEFAULT_PARAMS_FILE}: fit them "
-            "with `python -m rarl_safe.risk.evaluate --refit` (docs/risk.md)")
+            "with `python -m rarl_safe.risk.offline.evaluate --refit` (docs/risk.md)")
     return RiskParams.from_json_dict(json.loads(text.read_text()))

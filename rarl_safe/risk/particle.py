@@ -21,9 +21,9 @@ The prior's logit location is chosen so that the prior mean of ``r`` is the base
 
 All randomness comes from the one ``np.random.Generator`` given to the filter: per step the
 (N, K) normals of the transition (a compiled ziggurat on its bit generator's raw words,
-``_kernels_normal``: about two thirds of the cost of ``standard_normal`` at this size), then
+``kernels.normal``: about two thirds of the cost of ``standard_normal`` at this size), then
 one uniform per resampled row. The step's arithmetic runs in one compiled kernel
-(``_kernels_particle.pf_step``, also called inside the estimator's step) and the resampling in
+(``kernels.particle.pf_step``, also called inside the estimator's step) and the resampling in
 a second one, only in steps that resample. The results equal the numpy version's
 (``tests/risk/reference_estimator.py``) to rounding.
 """
@@ -36,8 +36,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_normal import fill_normals, standard_normal_into
-from rarl_safe.risk._kernels_particle import (
+from rarl_safe.risk.config import ParticleFilterConfig
+from rarl_safe.risk.estimate import ModelEstimate, member_buffer
+from rarl_safe.risk.kernels.normal import fill_normals, standard_normal_into
+from rarl_safe.risk.kernels.particle import (
     P_ALPHA,
     P_BOUND,
     P_ESS_THRESHOLD,
@@ -52,8 +54,6 @@ from rarl_safe.risk._kernels_particle import (
     pf_step,
     systematic_indices,
 )
-from rarl_safe.risk.config import ParticleFilterConfig
-from rarl_safe.risk.estimate import ModelEstimate, member_buffer
 from rarl_safe.risk.tracking import realign
 
 FloatArray = NDArray[np.float64]
@@ -134,7 +134,7 @@ class ParticleFilter:
         consts[P_ESS_THRESHOLD] = cfg.ess_fraction * k
         consts[P_ESS_UNIFORM] = self._uniform_ess(k)
         self.consts = consts
-        """The ``_kernels_particle.P_*`` constants of :func:`pf_step`."""
+        """The ``kernels.particle.P_*`` constants of :func:`pf_step`."""
 
     def _draw_prior(self, rows: int) -> FloatArray:
         z = standard_normal_into(self.rng, np.empty(rows * self.cfg.n_particles))
@@ -164,7 +164,7 @@ class ParticleFilter:
 
     def draw(self, ids: Sequence[str]) -> FloatArray:
         """Realign the state to ``ids`` (when they changed; new vehicles draw their prior
-        particles) and draw the step's (N, K) standard normals (``_kernels_normal``) into
+        particles) and draw the step's (N, K) standard normals (``kernels.normal``) into
         the reused buffer it returns."""
         if ids is not self.ids and tuple(ids) != self.ids:
             self._realign(ids)

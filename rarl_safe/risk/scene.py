@@ -15,7 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_features import scene_values_ok
+from rarl_safe.risk.kernels.features import scene_values_ok
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -163,7 +163,7 @@ def check_scene(scene: RiskScene) -> CheckedScene:
     """Validate a scene; ``ValueError`` names the field and the first bad index.
 
     The values of a valid scene are checked by one compiled loop
-    (``_kernels_features.scene_values_ok``); only when it finds a problem (or a shape or
+    (``kernels.features.scene_values_ok``); only when it finds a problem (or a shape or
     dtype is wrong) do the field-by-field checks run, in their fixed order, to name it.
     """
     ids = _checked_ids(scene.ids)

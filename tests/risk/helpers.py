@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rarl_safe.risk import FEATURE_NAMES, RiskParams
-from rarl_safe.risk.fit import fit_params
+from rarl_safe.risk.offline.fit import fit_params
 
 
 @dataclass

@@ -1,5 +1,5 @@
 """The numpy implementation of the estimator's step after the features, as it was before the
-compiled kernels (``rarl_safe/risk/_kernels_estimator.py``): the reference the kernels are
+compiled kernels (``rarl_safe/risk/kernels/estimator.py``): the reference the kernels are
 tested against (``tests/risk/test_kernels_estimator.py``, to rounding). Test code only.
 
 :func:`reference_update` runs ``RiskEstimator._update`` this way on an estimator's own state
@@ -15,13 +15,13 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_normal import standard_normal_into
-from rarl_safe.risk._kernels_particle import P_ESS_THRESHOLD, P_ESS_UNIFORM, P_KEEP, P_PULL
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
 from rarl_safe.risk.estimator import RiskEstimator
 from rarl_safe.risk.fused import KALMAN, LOGISTIC, PF
 from rarl_safe.risk.kalman import KalmanRisk
+from rarl_safe.risk.kernels.normal import standard_normal_into
+from rarl_safe.risk.kernels.particle import P_ESS_THRESHOLD, P_ESS_UNIFORM, P_KEEP, P_PULL
 from rarl_safe.risk.particle import ParticleFilter, sigmoid
 
 FloatArray = NDArray[np.float64]

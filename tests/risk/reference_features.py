@@ -1,5 +1,5 @@
 """The numpy implementation of the feature extraction, kept as the reference that the
-compiled kernels (``rarl_safe/risk/_kernels_features.py``) are tested against (tests only).
+compiled kernels (``rarl_safe/risk/kernels/features.py``) are tested against (tests only).
 
 These are the package's functions as they were before the kernels (commit 57db210):
 per-relation features, closest vehicle leader, the dense neighbourhood and the humans' IDM

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import RiskEstimator, RiskParams, load_default_params
-from rarl_safe.risk.calibration import apply_map, brier_of, calibrate, fit_map, stack_weights
+from rarl_safe.risk.calibration import apply_map, calibrate
 from rarl_safe.risk.config import ParticleFilterConfig
 from rarl_safe.risk.estimate import ModelEstimate
+from rarl_safe.risk.offline.sequence_calibration import brier_of, fit_map, stack_weights
 from rarl_safe.risk.particle import ParticleFilter
 from tests.risk.helpers import ToyScene, synthetic_params
 
@@ -82,7 +83,7 @@ def test_shipped_params_are_sequence_calibrated() -> None:
 
 
 def test_ablation_stack_prefers_the_informative_member() -> None:
-    from rarl_safe.risk.ablation import fit_stack, mix
+    from rarl_safe.risk.offline.ablation import fit_stack, mix
 
     rng = np.random.default_rng(5)
     y = (rng.random(4000) < 0.1).astype(float)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import FEATURE_NAMES, ParticleFilterConfig, RiskConfig, RiskEstimator
-from rarl_safe.risk.metrics import ece
+from rarl_safe.risk.offline.metrics import ece
 from rarl_safe.risk.particle import (
     ParticleFilter,
     mixture_log_likelihood,

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import RiskConfig, RiskEstimator, RiskParams, load_default_params
-from rarl_safe.risk._kernels_particle import exp_neg_into, weighted_upper
-from rarl_safe.risk._kernels_sum import pairwise_sum
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.config import EnsembleConfig, ParticleFilterConfig
+from rarl_safe.risk.kernels.particle import exp_neg_into, weighted_upper
+from rarl_safe.risk.kernels.sum import pairwise_sum
 from rarl_safe.risk.particle import ParticleFilter, systematic_resample
 from rarl_safe.risk.scene import RiskScene, check_scene
 from tests.risk.helpers import synthetic_params

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import FeatureConfig, FeatureExtractor
-from rarl_safe.risk._kernels_idm import LOG_MIN_NORMAL
 from rarl_safe.risk.aggressiveness import AggressivenessTracker
 from rarl_safe.risk.config import AggressivenessConfig
+from rarl_safe.risk.kernels.idm import LOG_MIN_NORMAL
 from rarl_safe.risk.neighbours import DENSE_MAX
 from rarl_safe.risk.scene import CheckedScene, _check_fields, check_scene
 from tests.risk.helpers import ToyScene

@@ -9,10 +9,14 @@ import numpy as np
 import pytest
 
 from rarl_safe.risk import FEATURE_NAMES, LabelConfig, RiskConfig, RiskParams, load_default_params
-from rarl_safe.risk.fit import fit_params
-from rarl_safe.risk.labels import conflict_events, future_conflict_labels, time_to_collision_s
 from rarl_safe.risk.logistic import logistic_estimate
-from rarl_safe.risk.metrics import auroc, brier, ece, reliability
+from rarl_safe.risk.offline.fit import fit_params
+from rarl_safe.risk.offline.labels import (
+    conflict_events,
+    future_conflict_labels,
+    time_to_collision_s,
+)
+from rarl_safe.risk.offline.metrics import auroc, brier, ece, reliability
 from rarl_safe.risk.scene import check_scene
 from tests.risk.helpers import ToyScene, synthetic_params, synthetic_training_data
 

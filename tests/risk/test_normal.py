@@ -1,4 +1,4 @@
-"""The particle filter's standard normals (``_kernels_normal``: a ziggurat on the generator's
+"""The particle filter's standard normals (``kernels.normal``: a ziggurat on the generator's
 raw words) are N(0, 1): moments, the whole distribution, the tail beyond the base layer and
 every layer's share; seeded; the chunked drawing continues a draw cut short exactly."""
 
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-import rarl_safe.risk._kernels_normal as normal
-from rarl_safe.risk._kernels_normal import EDGES, TAIL_START, standard_normal_into, tail_draw
+import rarl_safe.risk.kernels.normal as normal
+from rarl_safe.risk.kernels.normal import EDGES, TAIL_START, standard_normal_into, tail_draw
 
 N_DRAWS = 2_000_000
 

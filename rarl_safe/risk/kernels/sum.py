@@ -1,6 +1,6 @@
 """numpy's pairwise summation, compiled: what ``np.add.reduce`` gives for a contiguous row,
-bit for bit, for the risk kernels (``_kernels_features``, ``_kernels_particle``,
-``_kernels_estimator``)."""
+bit for bit, for the risk kernels (``kernels.features``, ``kernels.particle``,
+``kernels.estimator``)."""
 
 from __future__ import annotations
 

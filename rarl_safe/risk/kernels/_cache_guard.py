@@ -2,7 +2,7 @@
 
 numba's cache (``@njit(cache=True)``: ``__pycache__/<module>.<function>-<line>.*.nbi/.nbc`` next
 to the source) is checked against the timestamp of the file that defines a kernel only, while
-the cached machine code contains every kernel it calls: after an edit of ``_kernels_sum.py``
+the cached machine code contains every kernel it calls: after an edit of ``kernels/sum.py``
 alone, the cached ``estimator_step`` would go on running the old ``pairwise_sum`` (numba issues
 1833 and 9483). So at import a digest of every ``_kernels_*.py`` source of the package is
 compared with the one stored beside the cache; when they differ, the kernels' cache files are
@@ -21,8 +21,8 @@ import hashlib
 import os
 from pathlib import Path
 
-KERNEL_SOURCES = "_kernels_*.py"
-KERNEL_CACHE_FILES = "_kernels_*.nb[ic]"
+KERNEL_SOURCES = "*.py"
+KERNEL_CACHE_FILES = "*.nb[ic]"
 DIGEST_FILE = "kernel-sources.sha256"
 
 

@@ -8,13 +8,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk.collect import Rollout
 from rarl_safe.risk.context import ContextParams, confusion, fit_context
 from rarl_safe.risk.context_features import (
     CONTEXT_FEATURE_NAMES,
     CONTEXT_NAMES,
     LEGACY_CONTEXT_FEATURE_NAMES,
 )
+from rarl_safe.risk.offline.collect import Rollout
 
 FloatArray = NDArray[np.float64]
 

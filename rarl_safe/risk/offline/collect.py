@@ -4,7 +4,7 @@ Controlled vehicles drive with the scenarios' reference IDM controller (no shiel
 ``mobil=True`` also changing lanes by its seeded MOBIL decision
 (:func:`scenarios.sumo.reference.mobil_lane_change`, so that lane-change contexts occur), humans
 with SUMO's own models; every step records each vehicle's features, its TTC to a vehicle
-leader and whether it collided. Labels follow :mod:`rarl_safe.risk.labels`. SUMO is imported
+leader and whether it collided. Labels follow :mod:`rarl_safe.risk.offline.labels`. SUMO is imported
 only when a rollout runs.
 """
 
@@ -19,7 +19,11 @@ from numpy.typing import NDArray
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.context_features import CONTEXT_FEATURE_NAMES, ContextFeatureTracker
 from rarl_safe.risk.features import N_FEATURES, FeatureExtractor
-from rarl_safe.risk.labels import conflict_events, future_conflict_labels, time_to_collision_s
+from rarl_safe.risk.offline.labels import (
+    conflict_events,
+    future_conflict_labels,
+    time_to_collision_s,
+)
 from rarl_safe.risk.scene import check_scene
 
 FloatArray = NDArray[np.float64]

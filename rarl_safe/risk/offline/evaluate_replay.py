@@ -1,9 +1,9 @@
 """The risk models on recorded (NGSIM-derived) scenes: metrics where the recorded future gives
 labels, and the distribution of the posterior risk by scenario type (``risk-eval
 --replay-data DIR``, which scores the parameters it has just fitted; ``python -m
-rarl_safe.risk.evaluate_replay`` scores the shipped ones).
+rarl_safe.risk.offline.evaluate_replay`` scores the shipped ones).
 
-Labels follow :mod:`rarl_safe.risk.labels` on the recorded trajectories, with one change: a
+Labels follow :mod:`rarl_safe.risk.offline.labels` on the recorded trajectories, with one change: a
 step is only scored when the vehicle is still recorded at the end of its horizon (a recording
 window ends where the road goes on, so leaving it is censoring, not safety).
 """
@@ -24,8 +24,12 @@ from numpy.typing import NDArray
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
-from rarl_safe.risk.labels import conflict_events, future_conflict_labels, time_to_collision_s
-from rarl_safe.risk.metrics import auroc, brier, ece
+from rarl_safe.risk.offline.labels import (
+    conflict_events,
+    future_conflict_labels,
+    time_to_collision_s,
+)
+from rarl_safe.risk.offline.metrics import auroc, brier, ece
 from rarl_safe.risk.params import RiskParams, load_default_params
 from rarl_safe.risk.scene import check_scene
 from scenarios.replay import LaneMap, Trajectories, load_commonroad, load_ngsim_csv, replay_scenes
@@ -135,10 +139,10 @@ def write_json(data: dict[str, Any], path: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m rarl_safe.risk.evaluate_replay``: the recorded-scene table with the
+    """``python -m rarl_safe.risk.offline.evaluate_replay``: the recorded-scene table with the
     *shipped* parameters (``risk-eval --replay-data`` scores the parameters it has just
     fitted instead)."""
-    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.evaluate_replay",
+    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.offline.evaluate_replay",
                                      description=main.__doc__)
     parser.add_argument("--data", type=Path, default=Path("../shared/data"),
                         help="folder with commonroad-ngsim/ and ngsim-peachtree-sample/")

@@ -6,8 +6,8 @@ fitted the shipped stacking weights) and on the held-out test rollouts (``--test
 Reported on the test rollouts: AUROC, Brier score and ECE of each member alone, of the stack of
 all three and of each stack without one member; each stack's weights are refitted on the
 validation rollouts by the same least-Brier grid on the simplex as the shipped ones (step
-0.02). Usage: ``python -m rarl_safe.risk.ablation --cache DIR [--out FILE]`` (the rollouts of
-``rarl-safe risk-eval --cache DIR`` are reused; missing ones are collected).
+0.02). Usage: ``python -m rarl_safe.risk.offline.ablation --cache DIR [--out FILE]`` (the
+rollouts of ``rarl-safe risk-eval --cache DIR`` are reused; missing ones are collected).
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import MODEL_NAMES
-from rarl_safe.risk.evaluate import predictions, rollouts, write_json
-from rarl_safe.risk.metrics import auroc, brier, ece
+from rarl_safe.risk.offline.evaluate import predictions, rollouts, write_json
+from rarl_safe.risk.offline.metrics import auroc, brier, ece
 from rarl_safe.risk.params import RiskParams, load_default_params
 
 FloatArray = NDArray[np.float64]
@@ -93,7 +93,7 @@ def ablation(params: RiskParams, cfg: RiskConfig, validation_seed: int, test_see
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.ablation",
+    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.offline.ablation",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--cache", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=Path("risk_eval") / "ablation.json")

@@ -1,6 +1,6 @@
 """Compiled kernels of the estimator's step after the features (``RiskEstimator._update``):
 one call per step (:func:`estimator_step`) for the projection, the particle filter
-(``_kernels_particle.pf_step``), the Kalman update, the logistic model, the calibration maps and
+(``kernels.particle.pf_step``), the Kalman update, the logistic model, the calibration maps and
 the ensemble, so that a step costs one dispatch instead of a dozen numpy and kernel calls.
 
 The numpy implementation (``tests/risk/reference_estimator.py``) up to rounding (the tests hold
@@ -11,8 +11,8 @@ libm's ``log`` and ``exp`` instead of numpy's SIMD ones, and two cheaper forms: 
 probabilities). Comparisons leave a NaN as ``np.maximum`` / ``np.minimum`` do.
 
 numba's on-disk cache (``cache=True``) checks this file only, while the functions of
-``_kernels_particle.py`` and ``_kernels_sum.py`` are compiled into :func:`estimator_step`:
-``_kernel_cache`` removes the kernels' cache when any kernel file changes.
+``kernels/particle.py`` and ``kernels/sum.py`` are compiled into :func:`estimator_step`:
+``kernels._cache_guard`` removes the kernels' cache when any kernel file changes.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_particle import pf_step
-from rarl_safe.risk._kernels_sum import pairwise_sum
+from rarl_safe.risk.kernels.particle import pf_step
+from rarl_safe.risk.kernels.sum import pairwise_sum
 
 FloatArray = NDArray[np.float64]
 

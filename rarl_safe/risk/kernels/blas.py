@@ -1,4 +1,4 @@
-"""A fused multiply-add for the feature kernels (``_kernels_features``).
+"""A fused multiply-add for the feature kernels (``kernels.features``).
 
 The numpy reference (``tests/risk/reference_features.py``, and the direct formulation that
 ``tests/risk/test_fast_path.py`` compares the dense neighbourhood with) computes the occlusion

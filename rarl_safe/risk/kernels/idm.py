@@ -1,5 +1,5 @@
 """Compiled (numba) kernels of the humans' IDM posterior (``aggressiveness.py``), also called
-from the fused feature kernel (``_kernels_features.extract_kernel``).
+from the fused feature kernel (``kernels.features.extract_kernel``).
 
 The IDM grid is a product grid (headways x maximum accelerations x desired speeds, the
 desired speed fastest), so the free-road term ``(v / v0)^4`` is computed once per desired
@@ -12,7 +12,7 @@ log-posterior over the G grid points, then the state the vehicle's next accelera
 (speed, closing speed, gap, whether it has a leader: columns ``G + PREV_SPEED`` ...) and the
 score of this step (``G + SCORE``).
 
-Sums: the posterior's normaliser is numpy's pairwise sum (``_kernels_sum``), as in the
+Sums: the posterior's normaliser is numpy's pairwise sum (``kernels.sum``), as in the
 reference (a last-bit change there could move a log-posterior near 0 by much more than its
 relative 1e-12); the score's weighted sum is a plain loop with four partial sums (the
 reference's BLAS product differs in the last bits).
@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_sum import pairwise_sum
+from rarl_safe.risk.kernels.sum import pairwise_sum
 
 FloatArray = NDArray[np.float64]
 

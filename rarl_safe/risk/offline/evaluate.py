@@ -23,22 +23,22 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk.calibration import fit_sequence_calibration
-from rarl_safe.risk.collect import Rollout, collect_rollout
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.context import CONTEXT_PARAMS_FILE
-from rarl_safe.risk.context_eval import context_metrics
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
 from rarl_safe.risk.features import FEATURE_NAMES
-from rarl_safe.risk.fit import fit_params
-from rarl_safe.risk.metrics import auroc, brier, ece, reliability
+from rarl_safe.risk.offline.collect import Rollout, collect_rollout
+from rarl_safe.risk.offline.context_eval import context_metrics
+from rarl_safe.risk.offline.fit import fit_params
+from rarl_safe.risk.offline.metrics import auroc, brier, ece, reliability
+from rarl_safe.risk.offline.sequence_calibration import fit_sequence_calibration
 from rarl_safe.risk.params import DEFAULT_PARAMS_FILE, RiskParams
 
 FloatArray = NDArray[np.float64]
 SCENARIOS = ("highway-merge-v0", "intersection-v0", "roundabout-v0")
 DEMANDS = ("low", "medium", "heavy")
-SHIPPED = Path(__file__).resolve().parent / "data" / DEFAULT_PARAMS_FILE
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / DEFAULT_PARAMS_FILE
 
 
 CONTEXT_SHIPPED = SHIPPED.parent / CONTEXT_PARAMS_FILE
@@ -173,7 +173,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m rarl_safe.risk.evaluate``: the same as ``rarl-safe risk-eval``."""
+    """``python -m rarl_safe.risk.offline.evaluate``: the same as ``rarl-safe risk-eval``."""
     parser = argparse.ArgumentParser(prog="risk-eval", description=__doc__.splitlines()[0])
     add_arguments(parser)
     return run(parser.parse_args(argv))
@@ -193,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
     params, metrics = evaluate(train, args.train_seeds[-1], test, cfg, source)
     context_params, metrics["context"] = context_metrics(train, test, SCENARIOS, source)
     if args.replay_data is not None:
-        from rarl_safe.risk.evaluate_replay import replay_metrics
+        from rarl_safe.risk.offline.evaluate_replay import replay_metrics
 
         metrics["replay"] = replay_metrics(args.replay_data, params, cfg, args.out)
     write_json(metrics, args.out / "metrics.json")

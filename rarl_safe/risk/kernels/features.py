@@ -4,21 +4,21 @@ At the scene sizes of a rollout (tens of vehicles) the cost of a step was the nu
 (numpy's 1.5-3 us each, numba's dispatch 0.1-0.3 us per argument), not the arithmetic, so
 one call, :func:`extract_kernel`, does a whole step up to :data:`DENSE_MAX` vehicles: the
 per-relation features, each vehicle's closest vehicle leader, the humans' IDM posterior
-update (``_kernels_idm``) and the dense neighbourhood. The per-config constants travel as one
+update (``kernels.idm``) and the dense neighbourhood. The per-config constants travel as one
 float64 array (:func:`pack_features`, layout ``F_*``).
 
 ``tests/risk/reference_features.py`` keeps the numpy implementation; the kernels perform its
 floating-point operations in the same order, except the posterior score's weighted sum (a
 plain loop: last bits) and the posterior weights below 2^-1022, taken as 0
-(``_kernels_idm``), with these rules:
+(``kernels.idm``), with these rules:
 
 * numpy's ``maximum(a, b)`` is ``a >= b or isnan(a) ? a : b`` (``minimum`` alike): the
   kernels write ``b if a < b else a``, the same on ties (the sign of a zero) and for NaN;
 * the occlusion test's dot products and the neighbour speed moments came from BLAS's
-  products: the kernels follow their order (``_kernels_blas``: a fused multiply-add, and
+  products: the kernels follow their order (``kernels.blas``: a fused multiply-add, and
   ``dgemv_t``'s lanes), so a rounding cannot flip a comparison at its boundary;
 * sums that numpy reduces itself follow its pairwise order
-  (:func:`~rarl_safe.risk._kernels_sum.pairwise_sum`), and ``exp``/``log`` are the C
+  (:func:`~rarl_safe.risk.kernels.sum.pairwise_sum`), and ``exp``/``log`` are the C
   library's, which numpy calls too where it has no SIMD version of its own (float64 on CPUs
   without AVX-512, as here).
 
@@ -34,8 +34,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_blas import fma
-from rarl_safe.risk._kernels_idm import SCORE, STATE_EXTRA, update_humans
+from rarl_safe.risk.kernels.blas import fma
+from rarl_safe.risk.kernels.idm import SCORE, STATE_EXTRA, update_humans
 
 FloatArray = NDArray[np.float64]
 
@@ -265,7 +265,7 @@ def extract_kernel(speed: Any, accel: Any, xy: Any, lane: Any, pairs: Any, gap: 
                    state: Any) -> None:  # pragma: no cover - compiled
     """One step of ``FeatureExtractor.extract``: the (N, F) features into ``out`` (all but the
     neighbourhood columns above :data:`DENSE_MAX` vehicles) and the humans' new tracker state
-    into ``state`` (``_kernels_idm``). ``humans`` (2, H): each human's row in the scene and in
+    into ``state`` (``kernels.idm``). ``humans`` (2, H): each human's row in the scene and in
     ``old_state`` (-1: new)."""
     n = speed.shape[0]
     lead_gap = np.empty(n)

@@ -1,5 +1,5 @@
 """Compiled kernels of the particle filter's step (``ParticleFilter.update``, and inside the
-estimator's one call per step, ``_kernels_estimator.estimator_step``).
+estimator's one call per step, ``kernels.estimator.estimator_step``).
 
 Plain loops over vehicles and particles; the results agree with the numpy implementation
 (``tests/risk/reference_estimator.py``) to rounding (the tests hold them to 1e-12), not to the
@@ -9,7 +9,7 @@ sum, which follows the filter's own sort (ties, common at the clip bound, in ano
 numpy's argsort). Row sums are numpy's pairwise summation, ``np.power``'s scalar-exponent
 shortcuts are kept, and the resampling is numpy's ``searchsorted`` step by step, so that the
 same weights give the same particles. The random draws are made before the call
-and passed in (``_kernels_normal``; a ``np.random.Generator`` costs ~20 us to unbox per call).
+and passed in (``kernels.normal``; a ``np.random.Generator`` costs ~20 us to unbox per call).
 Comparisons leave a NaN as ``np.maximum`` / ``np.minimum`` do, although every input is finite.
 """
 
@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from rarl_safe.risk._kernels_sum import pairwise_sum
+from rarl_safe.risk.kernels.sum import pairwise_sum
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
