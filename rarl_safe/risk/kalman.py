@@ -10,7 +10,13 @@ approximation. With a scalar state the gain is
     P^- = P + Q,   P = 1 / (1 / P^- + alpha H^T R^-1 H),   K_t = alpha P R^-1 H (a row),
     r_t = r^- + K_t (X_t - c - H r^-),    r^- = r_{t-1} + theta (base_rate - r_{t-1}).
 
-The estimate is clipped to [0, 1]; its upper quantile is the Gaussian one, clipped too.
+The state keeps the posterior mean clipped to [0, 1]. The estimate is the Gaussian posterior
+``N(r_t, P_t)`` censored to [0, 1] (``clip(X, 0, 1)``): its mean and variance are that
+distribution's (closed form, ``kernels.estimator.censored_unit_moments``) and its upper
+quantile is the clipped Gaussian quantile (raised to the mean where over 90 % of the mass sits
+at 0 and the quantile would be 0, below the mean), so that mean, variance and quantile describe one
+distribution on [0, 1] (a clipped mean next to the Gaussian variance did not: mean 0 with
+variance 0.04 is impossible for a probability).
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from numpy.typing import NDArray
 
 from rarl_safe.risk.config import KalmanConfig
 from rarl_safe.risk.estimate import ModelEstimate, member_buffer, normal_quantile
-from rarl_safe.risk.kernels.estimator import kalman_step
+from rarl_safe.risk.kernels.estimator import censored_moments, kalman_step
 from rarl_safe.risk.params import RiskParams
 from rarl_safe.risk.tracking import realign
 
@@ -95,13 +101,15 @@ class KalmanRisk:
 
     def _finish(self, ids: Sequence[str], post: FloatArray, post_var: FloatArray,
                 out: FloatArray | None = None) -> ModelEstimate:
-        np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
-        self.ids, self.risk, self.var = tuple(ids), post, post_var
+        """The state (``post`` clipped to [0, 1] in place, ``post_var``) and the censored
+        estimate of the unclipped posterior ``N(post, post_var)``."""
         if out is None:
             out = np.empty((3, post.shape[0]))
-        out[0], out[1] = post, post_var  # copies: the estimate does not alias the state
+        censored_moments(post, post_var, out[0], out[1])
         upper = np.sqrt(post_var, out=out[2])
         upper *= self.z_quantile
         upper += post
-        np.minimum(np.maximum(upper, 0.0, out=upper), 1.0, out=upper)
+        np.minimum(np.maximum(upper, out[0], out=upper), 1.0, out=upper)  # at least the mean
+        np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
+        self.ids, self.risk, self.var = tuple(ids), post, post_var
         return ModelEstimate(mean=out[0], variance=out[1], upper_quantile=upper)

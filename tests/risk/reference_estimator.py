@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import ndtr
 
 from rarl_safe.risk.calibration import PROB_FLOOR
 from rarl_safe.risk.estimate import MODEL_NAMES, ModelEstimate, RiskEstimate
@@ -158,13 +159,30 @@ def reference_kalman_update(kf: KalmanRisk, ids: Sequence[str], measurement: Flo
     np.subtract(measurement, post, out=post)
     post *= post_var
     post += prior
-    np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
-    kf.ids, kf.risk, kf.var = tuple(ids), post, post_var
-    out[0], out[1] = post, post_var
+    out[0], out[1] = reference_censored_moments(post, post_var)
     upper = np.sqrt(post_var, out=out[2])
     upper *= kf.z_quantile
     upper += post
     np.minimum(np.maximum(upper, 0.0, out=upper), 1.0, out=upper)
+    np.maximum(upper, out[0], out=upper)
+    np.minimum(np.maximum(post, 0.0, out=post), 1.0, out=post)
+    kf.ids, kf.risk, kf.var = tuple(ids), post, post_var
+
+
+def reference_censored_moments(m: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Mean and variance of ``clip(X, 0, 1)``, ``X ~ N(m, v)``, in numpy with scipy's normal
+    CDF (moments about ``m``, as the kernel; their closed form itself is tested against
+    quadrature and Monte Carlo in ``test_kalman_moments.py``)."""
+    s = np.sqrt(v)
+    a, b = -m / s, (1.0 - m) / s
+    cdf_a, tail_b = ndtr(a), ndtr(-b)
+    pdf_a = np.exp(-0.5 * a * a) / np.sqrt(2.0 * np.pi)
+    pdf_b = np.exp(-0.5 * b * b) / np.sqrt(2.0 * np.pi)
+    first = a * cdf_a + b * tail_b + pdf_a - pdf_b
+    second = a * a * cdf_a + b * b * tail_b + (1.0 - cdf_a - tail_b) + a * pdf_a - b * pdf_b
+    mean = np.clip(m + s * first, 0.0, 1.0)
+    var = np.clip(v * (second - first * first), 0.0, mean * (1.0 - mean))
+    return mean, var
 
 
 def reference_logistic(projected: FloatArray, design: FloatArray, z_quantile: float,

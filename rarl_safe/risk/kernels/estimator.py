@@ -27,6 +27,8 @@ from rarl_safe.risk.kernels.particle import pf_step
 from rarl_safe.risk.kernels.sum import pairwise_sum
 
 FloatArray = NDArray[np.float64]
+_SQRT_HALF = math.sqrt(0.5)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 # the estimator's per-parameter constants, packed once (``fused.pack_estimator``)
 E_KF_BASE, E_KF_REVERSION, E_KF_PROCESS_VAR, E_KF_INFORMATION, E_KF_Z = 0, 1, 2, 3, 4
@@ -40,30 +42,70 @@ E_SIZE = 22
 
 
 @njit(cache=True, error_model="numpy")
+def censored_unit_moments(m: float, v: float) -> tuple[float, float]:  # pragma: no cover
+    """Mean and variance of ``Y = clip(X, 0, 1)``, ``X ~ N(m, v)`` (the normal censored to
+    [0, 1]). With ``a = -m / s``, ``b = (1 - m) / s``, ``s = sqrt(v)`` and ``Z ~ N(0, 1)``,
+    ``(Y - m) / s`` is ``a`` below, ``b`` above and ``Z`` between, so
+
+        E[(Y - m) / s]   = a Phi(a) + b Q(b) + phi(a) - phi(b)
+        E[(Y - m)^2/s^2] = a^2 Phi(a) + b^2 Q(b) + Phi(b) - Phi(a) + a phi(a) - b phi(b)
+
+    (``Q = 1 - Phi``): moments about ``m``, so that the variance's difference stays well
+    conditioned for ``m`` in [0, 1] (raw moments ``E[Y^2] - E[Y]^2`` cancel when the variance
+    is small). Rounding far outside [0, 1] (``|m| / s`` in the thousands, where ``a^2`` and
+    the squared first moment nearly cancel) is absorbed by the bounds every distribution on
+    [0, 1] obeys: the mean in [0, 1], the variance in [0, mean (1 - mean)]. ``v <= 0``:
+    ``(clip(m), 0)``; a NaN stays NaN."""
+    if v != v or m != m:
+        return m + v, m + v
+    if v <= 0.0:
+        return _clip(m, 0.0, 1.0), 0.0
+    s = math.sqrt(v)
+    a = -m / s
+    b = (1.0 - m) / s
+    cdf_a = 0.5 * math.erfc(-a * _SQRT_HALF)
+    tail_b = 0.5 * math.erfc(b * _SQRT_HALF)
+    pdf_a = math.exp(-0.5 * a * a) * _INV_SQRT_2PI
+    pdf_b = math.exp(-0.5 * b * b) * _INV_SQRT_2PI
+    first = a * cdf_a + b * tail_b + pdf_a - pdf_b
+    second = a * a * cdf_a + b * b * tail_b + (1.0 - cdf_a - tail_b) + a * pdf_a - b * pdf_b
+    mean = _clip(m + s * first, 0.0, 1.0)
+    var = _clip(v * (second - first * first), 0.0, mean * (1.0 - mean))
+    return mean, var
+
+
+@njit(cache=True, error_model="numpy")
+def censored_moments(m: FloatArray, v: FloatArray, mean: FloatArray,
+                     var: FloatArray) -> None:  # pragma: no cover - compiled
+    """:func:`censored_unit_moments` elementwise, into ``mean`` and ``var``."""
+    for i in range(m.shape[0]):
+        mean[i], var[i] = censored_unit_moments(m[i], v[i])
+
+
+@njit(cache=True, error_model="numpy")
 def _kalman_row(risk: float, var: float, measurement: float, base_rate: float,
                 mean_reversion: float, process_var: float, information: float,
-                z_quantile: float) -> tuple[float, float, float]:  # pragma: no cover
-    """One vehicle's Kalman update: posterior risk (clipped to [0, 1]), variance and the
-    clipped Gaussian upper quantile."""
+                z_quantile: float) -> tuple[float, float, float, float, float]:  # pragma: no cover
+    """One vehicle's Kalman update: the new state (the posterior mean clipped to [0, 1], the
+    posterior variance) and the estimate, the Gaussian posterior censored to [0, 1]: its mean,
+    variance (:func:`censored_unit_moments`) and upper quantile (the clipped Gaussian one,
+    at least the mean: the shield's statistic never undercuts the mean)."""
     prior = base_rate - risk
     prior *= mean_reversion
     prior += risk
     pv = 1.0 / (var + process_var)
     pv += information
     pv = 1.0 / pv
-    p = (measurement - prior * information) * pv
-    p += prior
-    if p < 0.0:
-        p = 0.0
-    if p > 1.0:
-        p = 1.0
+    m = (measurement - prior * information) * pv
+    m += prior
+    p = _clip(m, 0.0, 1.0)
     upper = math.sqrt(pv) * z_quantile
-    upper += p
-    if upper < 0.0:
-        upper = 0.0
-    if upper > 1.0:
-        upper = 1.0
-    return p, pv, upper
+    upper += m
+    upper = _clip(upper, 0.0, 1.0)
+    mean, spread = censored_unit_moments(m, pv)
+    if upper < mean:  # over 90 % of the mass at 0: the quantile 0 would undercut the mean
+        upper = mean
+    return p, pv, mean, spread, upper
 
 
 @njit(cache=True, error_model="numpy")
@@ -72,14 +114,16 @@ def kalman_step(risk: FloatArray, var: FloatArray, measurement: FloatArray, base
                 z_quantile: float, post: FloatArray, post_var: FloatArray,
                 out: FloatArray) -> None:  # pragma: no cover - compiled
     """``KalmanRisk.update_projected``: the posterior risk and variance into ``post`` and
-    ``post_var`` (the new state) and mean, variance, clipped upper quantile into ``out``."""
+    ``post_var`` (the new state) and the censored estimate's mean, variance and upper quantile
+    into ``out``."""
     for i in range(risk.shape[0]):
-        p, pv, upper = _kalman_row(risk[i], var[i], measurement[i], base_rate, mean_reversion,
-                                   process_var, information, z_quantile)
+        p, pv, mean, spread, upper = _kalman_row(risk[i], var[i], measurement[i], base_rate,
+                                                 mean_reversion, process_var, information,
+                                                 z_quantile)
         post[i] = p
         post_var[i] = pv
-        out[0, i] = p
-        out[1, i] = pv
+        out[0, i] = mean
+        out[1, i] = spread
         out[2, i] = upper
 
 
@@ -181,12 +225,12 @@ def estimator_step(pf_c: FloatArray, c: FloatArray, tables: FloatArray, raw: Flo
     w0, w1, w2 = c[E_WEIGHT], c[E_WEIGHT + 1], c[E_WEIGHT + 2]
     for i in range(n):
         if run_kalman:
-            p, pv, upper = _kalman_row(kf_risk[i], kf_var[i], projected[i, 1], c[E_KF_BASE],
-                                       c[E_KF_REVERSION], c[E_KF_PROCESS_VAR],
-                                       c[E_KF_INFORMATION], c[E_KF_Z])
+            p, pv, mean, spread, upper = _kalman_row(
+                kf_risk[i], kf_var[i], projected[i, 1], c[E_KF_BASE], c[E_KF_REVERSION],
+                c[E_KF_PROCESS_VAR], c[E_KF_INFORMATION], c[E_KF_Z])
             kf_risk[i] = p
             kf_var[i] = pv
-            out[1, 0, i], out[1, 1, i], out[1, 2, i] = p, pv, upper
+            out[1, 0, i], out[1, 1, i], out[1, 2, i] = mean, spread, upper
         else:
             out[1, 0, i], out[1, 1, i], out[1, 2, i] = 0.0, 0.0, 0.0
         if run_logistic:

@@ -3,8 +3,9 @@
 Writes ``metrics.json`` to ``--out`` (per model: ``auroc``, ``brier``, ``ece``; the
 thresholded-TTC baseline under ``ttc_baseline``; reliability-diagram data; ``calibration``,
 the sequence-calibration search; ``context``, the context recogniser's accuracy and confusion
-matrices; ``replay``, the metrics on recorded NGSIM scenes when ``--replay-data`` is given)
-and, when matplotlib is installed, ``reliability.png``. ``--refit`` also replaces the shipped
+matrices; ``replay``, the metrics on recorded NGSIM scenes when ``--replay-data`` is given),
+the fitted ``risk_params.json`` and, when matplotlib is installed, ``reliability.png``.
+``--refit`` also replaces the shipped
 parameters (``rarl_safe/risk/data/risk_params.json``, ``context_params.json``).
 ``--cache DIR`` keeps the rollouts as ``.npz`` files. The AVs change lanes by the reference MOBIL
 decision unless ``--no-mobil``. Wire into the CLI as ``main(argv)``.
@@ -197,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
 
         metrics["replay"] = replay_metrics(args.replay_data, params, cfg, args.out)
     write_json(metrics, args.out / "metrics.json")
+    params.save(args.out / DEFAULT_PARAMS_FILE)  # the fit, shipped or not
     plotted = plot(metrics, args.out / "reliability.png")
     if args.refit:
         params.save(SHIPPED)
