@@ -1,5 +1,5 @@
-"""``rarl-safe replay FILE [--out DIR] [--map OSM]``: a recording through the risk estimator,
-the context recogniser and the shield (docs/replay.md)."""
+"""``rarl-safe replay FILE [--out DIR] [--map OSM] [--calibration sim|real]``: a recording
+through the risk estimator, the context recogniser and the shield (docs/replay.md)."""
 
 from __future__ import annotations
 
@@ -27,13 +27,17 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument("--risk-statistic", choices=("mean", "upper_quantile"),
                         default="upper_quantile",
                         help="posterior statistic the shield takes (default upper_quantile)")
+    parser.add_argument("--calibration", choices=("sim", "real"), default="real",
+                        help="risk levels: 'real' (default), the ensemble through the monotone "
+                             "map fitted on real recordings; 'sim', the SUMO calibration as is")
     parser.set_defaults(handler=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from rarl_safe.replay import ReplayConfig, run_replay
 
-    cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
+    cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic,
+                       calibration=args.calibration)
     summary = run_replay(args.file, args.out, args.map_path, cfg)
     keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
     print(json.dumps({k: summary[k] for k in keys}))

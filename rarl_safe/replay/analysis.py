@@ -23,6 +23,7 @@ from rarl_safe.replay.config import ReplayConfig
 from rarl_safe.replay.contexts import MotionLabeller
 from rarl_safe.risk import RiskEstimator, load_default_params
 from rarl_safe.risk.context import ContextRecogniser
+from rarl_safe.risk.recalibration import load_real_calibration
 from rarl_safe.shield import (
     FIRST_COME,
     ConflictRelations,
@@ -116,6 +117,7 @@ def replay(t: Trajectories, lane_map: LaneMap | None, cfg: ReplayConfig
     """Run the recording; the samples, the scenes (for plots) and counts of what was skipped."""
     shield = Shield(replace(cfg.shield, dt_s=t.dt_s))
     est = RiskEstimator(load_default_params(), np.random.default_rng(cfg.seed), cfg.risk)
+    recalibrate = load_real_calibration().apply if cfg.calibration == "real" else None
     recogniser = ContextRecogniser(dt_s=t.dt_s)
     urban = "urban" in t.scenario_type or "intersection" in t.scenario_type
     freeway = t.scenario_type.startswith("freeway")
@@ -130,6 +132,8 @@ def replay(t: Trajectories, lane_map: LaneMap | None, cfg: ReplayConfig
     for scene in replay_scenes(t, lane_map):
         scenes.append(scene)
         post = est.update(scene)
+        if recalibrate is not None:
+            post = recalibrate(post)
         risk = np.clip(post.statistic(cfg.risk_statistic), 0.0, 1.0)
         context = np.argmax(recogniser.update(scene), axis=1)
         derived = labeller.update(scene)

@@ -9,6 +9,7 @@ from typing import Any
 
 from rarl_safe._config import config_from_dict
 from rarl_safe.risk.config import STATISTICS, RiskConfig
+from rarl_safe.risk.recalibration import CALIBRATIONS
 from rarl_safe.shield.config import ShieldConfig
 
 
@@ -32,6 +33,10 @@ class ReplayConfig:
     """The shield the humans are imagined behind; its dt_s is replaced by the recording's step."""
     risk: RiskConfig = field(default_factory=RiskConfig)
     """Risk estimator configuration (the shipped parameters are used)."""
+    calibration: str = "real"
+    """Risk levels for recorded traffic: "real", the ensemble through the monotone map fitted
+    on real recordings (``rarl_safe/risk/data/real_calibration.json``, docs/risk.md), or
+    "sim", the SUMO calibration as it is (what the SUMO worlds always use)."""
 
     def __post_init__(self) -> None:
         if self.risk_statistic not in STATISTICS:
@@ -44,6 +49,9 @@ class ReplayConfig:
         if len(bins) < 2 or any(b <= a for a, b in pairwise(bins)) or (
                 bins[0] != 0.0 or bins[-1] != 1.0):
             raise ValueError(f"ReplayConfig.risk_bins must increase from 0 to 1, got {bins!r}")
+        if self.calibration not in CALIBRATIONS:
+            raise ValueError(f"ReplayConfig.calibration must be one of {CALIBRATIONS}, got "
+                             f"{self.calibration!r}")
         if self.plot_vehicles < 1:
             raise ValueError(f"ReplayConfig.plot_vehicles must be >= 1, got {self.plot_vehicles}")
 

@@ -75,6 +75,7 @@ def summarise(t: Trajectories, s: Samples, cfg: ReplayConfig, fmt: str,
             "not in the scene": extra.get("recorded_leader_absent", 0),
             "not ahead": extra.get("recorded_leader_behind", 0)},
         "risk_statistic": cfg.risk_statistic,
+        "risk_calibration": cfg.calibration,
         "risk_mean": float(risk.mean()) if n else None,
         "risk_quantiles": ({f"q{q}": float(np.quantile(risk, q / 100)) for q in (50, 90, 99)}
                            | {"max": float(risk.max())}) if n else {},

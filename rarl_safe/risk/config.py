@@ -158,9 +158,11 @@ class EnsembleConfig:
     None = the stacking weights fitted with the parameters (``RiskParams.ensemble_weights``)."""
     quantile: float = 0.9
     """Level of the reported upper quantile."""
-    update_unweighted_members: bool = True
-    """False: members whose ensemble weight is 0 are not run (they are then absent from
-    ``RiskEstimate.members``); the ensemble is unchanged and the step is cheaper."""
+    update_unweighted_members: bool = False
+    """False (default): members whose ensemble weight is 0 are not run, and absent from
+    ``RiskEstimate.members`` (which lists exactly the members the ensemble was computed
+    from; with the shipped weights the particle filter, docs/risk.md "What each member
+    contributes"); True: every member runs and is reported, the ensemble unchanged."""
     shield_statistic: str = "upper_quantile"
     """What ``RiskEstimate.for_shield`` hands the shield: "upper_quantile" (default:
     uncertainty widens the margins) or "mean"."""

@@ -103,8 +103,7 @@ def combine(ids: Sequence[str], members: dict[str, ModelEstimate],
             cfg: EnsembleConfig, fitted_weights: FloatArray | None = None) -> RiskEstimate:
     """Average the members with ``cfg.weights`` (or, when None, ``fitted_weights``, else
     equal weights): the mean and variance of their mixture (the variance at most ``p (1 - p)``,
-    the most any distribution on [0, 1] with mean ``p`` can have: the Kalman member reports
-    its Gaussian state variance next to a mean clipped to [0, 1]), and the weighted average
+    the most any distribution on [0, 1] with mean ``p`` can have), and the weighted average
     of their quantiles (a mixture's own quantile would need every member's CDF; averaging
     quantiles is the usual cheap bound-respecting substitute)."""
     chosen = cfg.weights if cfg.weights is not None else fitted_weights

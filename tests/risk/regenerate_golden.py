@@ -1,7 +1,8 @@
 """Rewrite the recorded estimates of ``data/golden_risk_step.json`` with the current code
 (only for an intentional change of results: say which in ``--note``).
 
-``python -m tests.risk.regenerate_golden --note "..." [--unchanged particle logistic]``: the
+``python -m tests.risk.regenerate_golden --note "..." [--unchanged particle logistic]
+[--cases shipped/n5 ...]``: the
 features are checked unchanged first (they do not read the parameters); members named in
 ``--unchanged`` are checked equal to the recorded ones (to the tests' 1e-12) before anything is
 written, so that a change meant for one member cannot slip into another unseen.
@@ -48,6 +49,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--note", required=True)
     parser.add_argument("--unchanged", nargs="*", default=[])
+    parser.add_argument("--cases", nargs="*", default=None,
+                        help="regenerate only these estimate cases (default: all); the others "
+                             "are checked unchanged")
     args = parser.parse_args(argv)
     golden = json.loads(PATH.read_text())
     for case, want in golden["features"].items():
@@ -57,6 +61,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             np.testing.assert_allclose(extractor.extract(scene), rows, rtol=1e-12, atol=1e-12)
     fresh = {case: estimates(case) for case in golden["estimates"]}
     for case, steps in fresh.items():
+        if args.cases is not None and case not in args.cases:
+            for got, want in zip(steps, golden["estimates"][case], strict=True):
+                for field in ("mean", "upper_quantile", "variance"):
+                    np.testing.assert_allclose(got[field], want[field], rtol=1e-12,
+                                               atol=1e-14, err_msg=f"{case}: {field} changed")
+            fresh[case] = golden["estimates"][case]
+            continue
         for got, want in zip(steps, golden["estimates"][case], strict=True):
             for member in args.unchanged:
                 np.testing.assert_allclose(got["members"][member],  # type: ignore[index]

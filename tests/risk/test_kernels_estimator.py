@@ -81,6 +81,13 @@ def particle_var_bound(est: RiskEstimator, raw: np.ndarray, mapped_mean: np.ndar
     return np.asarray(bound * slope * slope)
 
 
+#: The Kalman member's censored variance (libm's ``erfc`` in the kernel, scipy's ``ndtr`` in
+#: the reference) through its calibration map's delta method: near risk 1 the map's slope
+#: ``1 / (q (1 - q))`` turns last-bit differences of the raw mean into relative differences
+#: of up to about 1e-11 of the mapped variance (measured 7e-12 at a mapped mean of 0.9995).
+KALMAN_VAR_RTOL = 1e-10
+
+
 def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     """Equal arrays, element by element, the sign of zero included."""
     a, b = np.asarray(a), np.asarray(b)
@@ -137,13 +144,20 @@ def step_both(a: RiskEstimator, b: RiskEstimator, scenes: Sequence[RiskScene]) -
             bound = particle_var_bound(b, raw_particle, want.members["particle"].mean)
         for field in ("mean", "upper_quantile"):
             close(getattr(got, field), getattr(want, field), f"ensemble.{field}")
-        close_var(got.variance, want.variance, a._weights[0] * bound, "ensemble.variance")
+        kalman_bound = np.zeros(len(checked.ids))
+        if a._run[1]:
+            kalman_bound = KALMAN_VAR_RTOL * np.abs(want.members["kalman"].variance)
+        close_var(got.variance, want.variance, a._weights[0] * bound
+                  + a._weights[1] * kalman_bound, "ensemble.variance")
         assert sorted(got.members) == sorted(want.members)
         for name, member in got.members.items():
             for field in ("mean", "variance", "upper_quantile"):
                 if name == "particle" and field == "variance":
                     close_var(member.variance, want.members[name].variance, bound,
                               "particle.variance")
+                elif name == "kalman" and field == "variance":
+                    close_var(member.variance, want.members[name].variance, kalman_bound,
+                              "kalman.variance")
                 else:
                     close(getattr(member, field), getattr(want.members[name], field),
                           f"{name}.{field}")

@@ -105,14 +105,15 @@ def test_particle_filter_agrees_in_distribution_with_numpy_normals() -> None:
     """End to end: over 40 seeds, the particle member's posterior means with these normals and
     with ``rng.standard_normal`` agree step by step and vehicle by vehicle within 4 standard
     errors of their difference (only the source of the normals differs)."""
-    from rarl_safe.risk import RiskEstimator, load_default_params
+    from rarl_safe.risk import EnsembleConfig, RiskConfig, RiskEstimator, load_default_params
     from tests.risk.test_fast_path import scene_sequence
 
     params = load_default_params()
     scenes = scene_sequence(12, 15, seed=12)
+    every = RiskConfig(ensemble=EnsembleConfig(update_unweighted_members=True))
 
     def means(seed: int, numpy_normals: bool) -> np.ndarray:
-        est = RiskEstimator(params, np.random.default_rng(seed))
+        est = RiskEstimator(params, np.random.default_rng(seed), every)
         pf = est.particle
         if numpy_normals:
             def draw(ids: Sequence[str]) -> np.ndarray:

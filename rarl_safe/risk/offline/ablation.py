@@ -26,6 +26,7 @@ from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.offline.evaluate import predictions, rollouts, write_json
 from rarl_safe.risk.offline.metrics import auroc, brier, ece
+from rarl_safe.risk.offline.provenance import run_stamp
 from rarl_safe.risk.params import RiskParams, load_default_params
 
 FloatArray = NDArray[np.float64]
@@ -69,10 +70,19 @@ def scores(p: FloatArray, y: FloatArray) -> dict[str, float]:
 
 
 def ablation(params: RiskParams, cfg: RiskConfig, validation_seed: int, test_seed: int,
-             duration_s: float, cache: Path | None) -> dict[str, Any]:
-    """The report described in the module docstring."""
+             duration_s: float, cache: Path | None,
+             plots: Path | None = None) -> dict[str, Any]:
+    """The report described in the module docstring (``plots``: also draw the held-out
+    reliability diagram there)."""
     val, yv = member_predictions(validation_seed, params, cfg, duration_s, cache)
     test, yt = member_predictions(test_seed, params, cfg, duration_s, cache)
+    if plots is not None:
+        from rarl_safe.risk.offline.reliability_plots import reliability_png
+
+        reliability_png(plots / "reliability_sumo.png",
+                        f"SUMO, held-out seed {test_seed} (3 families x 3 demands)", yt,
+                        {"ensemble": test["ensemble"],
+                         **{f"{m} alone": test[m] for m in MODEL_NAMES}})
     report: dict[str, Any] = {
         "validation_seed": validation_seed, "test_seed": test_seed,
         "validation_samples": int(yv.size), "test_samples": int(yt.size),
@@ -100,9 +110,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration-s", type=float, default=180.0)
     parser.add_argument("--validation-seed", type=int, default=2)
     parser.add_argument("--test-seed", type=int, default=3)
+    parser.add_argument("--plots", type=Path, default=None,
+                        help="folder for the reliability diagram of the held-out rollouts "
+                             "(reliability_sumo.png)")
     args = parser.parse_args(argv)
     report = ablation(load_default_params(), RiskConfig(), args.validation_seed,
-                      args.test_seed, args.duration_s, args.cache)
+                      args.test_seed, args.duration_s, args.cache, args.plots)
+    report["run"] = run_stamp()
     write_json(report, args.out)
     print(json.dumps(report, indent=1))
     return 0

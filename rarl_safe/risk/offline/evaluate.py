@@ -18,6 +18,7 @@ import json
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,12 @@ def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
     return out
 
 
+def every_member(cfg: RiskConfig) -> RiskConfig:
+    """``cfg`` with every member run and reported, whatever its ensemble weight (the
+    evaluations score each member)."""
+    return replace(cfg, ensemble=replace(cfg.ensemble, update_unweighted_members=True))
+
+
 def stack(runs: Sequence[Rollout]) -> tuple[FloatArray, NDArray[np.int8]]:
     """(S, F) features and (S,) labels of every valid (step, vehicle) sample."""
     return (np.concatenate([r.features[r.valid] for r in runs]),
@@ -76,7 +83,7 @@ def predictions(run: Rollout, params: RiskParams, cfg: RiskConfig,
                 seed: int) -> dict[str, FloatArray]:
     """Each model's and the ensemble's posterior mean at every valid sample of one rollout,
     running the filters step by step as they would run online."""
-    est = RiskEstimator(params, np.random.default_rng(seed), cfg)
+    est = RiskEstimator(params, np.random.default_rng(seed), every_member(cfg))
     out = {name: np.zeros(run.present.shape) for name in (*MODEL_NAMES, "ensemble")}
     for t in range(run.present.shape[0]):
         ids, cols = run.step_ids(t)

@@ -15,6 +15,7 @@ import json
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -42,9 +43,12 @@ HIST_EDGES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
                     seed: int = 0, lane_map: LaneMap | None = None) -> dict[str, Any]:
     """Run the estimator over a recording; per valid sample: each model's posterior mean, the
-    TTC baseline and the label. Vehicles of different segments never share a scene and
-    have distinct ids (so distinct columns below)."""
-    est = RiskEstimator(params, np.random.default_rng(seed), cfg)
+    TTC baseline, the label and the vehicle's column; the follower speed and TTC at every
+    conflict event (``event_*``, present steps). Vehicles of different segments never share a
+    scene and have distinct ids (so distinct columns below)."""
+    est = RiskEstimator(params, np.random.default_rng(seed),
+                        replace(cfg, ensemble=replace(cfg.ensemble,
+                                                      update_unweighted_members=True)))
     first = int(t.step.min())
     steps = int(t.step.max()) - first + 1
     ids = sorted(set(t.vehicle_id))
@@ -52,6 +56,7 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     shape = (steps, len(ids))
     present = np.zeros(shape, dtype=bool)
     ttc = np.full(shape, np.inf)
+    speed = np.zeros(shape)
     preds = {name: np.zeros(shape) for name in (*MODEL_NAMES, "ensemble")}
     inv_ttc = np.zeros(shape)
     for scene in replay_scenes(t, lane_map):
@@ -61,6 +66,7 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
         out = est.update(scene)
         present[k, cols] = True
         ttc[k, cols] = time_to_collision_s(checked)
+        speed[k, cols] = checked.speed_mps
         inv_ttc[k, cols] = 1.0 / np.maximum(ttc[k, cols], 1e-6)  # 1 / inf = 0, no warning
         preds["ensemble"][k, cols] = out.mean
         for name in MODEL_NAMES:
@@ -71,8 +77,11 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     still_there = np.zeros(shape, dtype=bool)
     still_there[: steps - h] = present[h:]
     valid &= still_there
+    vehicle = np.broadcast_to(np.arange(len(ids)), shape)
     return {"labels": labels[valid], "present": {n: p[present] for n, p in preds.items()},
             **{n: p[valid] for n, p in preds.items()},
+            "vehicle": vehicle[valid], "event_speed_mps": speed[events & present],
+            "event_ttc_s": ttc[events & present],
             "ttc_baseline": (inv_ttc[valid] > 1.0 / cfg.labels.ttc_threshold_s).astype(float)}
 
 
@@ -99,15 +108,22 @@ def distribution(p: FloatArray) -> dict[str, Any]:
             "histogram": hist.tolist()}
 
 
+def load_recordings(data_dir: Path) -> list[tuple[Trajectories, LaneMap | None]]:
+    """``data_dir/commonroad-ngsim/*.xml`` (with their lane maps) and
+    ``data_dir/ngsim-peachtree-sample/*.csv``, in that order, sorted by name."""
+    recordings: list[tuple[Trajectories, LaneMap | None]] = [
+        load_commonroad(p) for p in sorted((data_dir / "commonroad-ngsim").glob("*.xml"))]
+    recordings += [(load_ngsim_csv(p), None) for p in
+                   sorted((data_dir / "ngsim-peachtree-sample").glob("*.csv"))]
+    return recordings
+
+
 def replay_metrics(data_dir: Path, params: RiskParams, cfg: RiskConfig,
                    out_dir: Path | None = None) -> dict[str, Any]:
     """Metrics per recording and pooled, and the ensemble's posterior distribution by
     scenario type, over ``data_dir/commonroad-ngsim/*.xml`` and
     ``data_dir/ngsim-peachtree-sample/*.csv``."""
-    recordings: list[tuple[Trajectories, LaneMap | None]] = [
-        load_commonroad(p) for p in sorted((data_dir / "commonroad-ngsim").glob("*.xml"))]
-    recordings += [(load_ngsim_csv(p), None) for p in
-                   sorted((data_dir / "ngsim-peachtree-sample").glob("*.csv"))]
+    recordings = load_recordings(data_dir)
     if not recordings:
         return {"note": f"no recordings found under {data_dir}"}
     per_file: dict[str, Any] = {}
