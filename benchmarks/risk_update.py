@@ -6,9 +6,11 @@ Measured in one run:
   Kalman, logistic, ensemble) at N=1000, K=256;
 - feature extraction at N=1000;
 - the whole per-step risk update for 20 vehicles (features from the scene + estimator), against
-  one libsumo step of the medium highway-merge scenario (when libsumo is available): with the
-  default K = 64 particles, with K = 256, and with the members of ensemble weight 0 skipped
-  (``EnsembleConfig.update_unweighted_members = False``); and its parts (features, particle
+  one libsumo step of the medium highway-merge scenario (when libsumo is available): every
+  member run (``EnsembleConfig.update_unweighted_members = True``) with K = 64 particles (the
+  ``default`` keys, named when that was the default), with K = 256, and with the members of
+  ensemble weight 0 skipped (``update_unweighted_members = False``, the
+  ``weighted_members_only`` keys: the default now); and its parts (features, particle
   filter) at 20 vehicles;
 - the same default 20-vehicle risk step timed *interleaved* with the libsumo steps (one risk
   step after each SUMO step, ``*_interleaved_*`` keys): on a shared machine whose load
@@ -133,12 +135,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     pf = ParticleFilter(ParticleFilterConfig(n_particles=256), params.base_rate, 0.9,
                         np.random.default_rng(1))
     llr = params.log_likelihood_ratio(params.standardise(features))
-    estimator = RiskEstimator(params, np.random.default_rng(2))
+    every = EnsembleConfig(update_unweighted_members=True)  # all three members, as before
+    estimator = RiskEstimator(params, np.random.default_rng(2), RiskConfig(ensemble=every))
     small = traffic_scene(20, rng)
-    small_estimator = RiskEstimator(params, np.random.default_rng(3))
+    small_estimator = RiskEstimator(params, np.random.default_rng(3), RiskConfig(ensemble=every))
     k256 = RiskEstimator(params, np.random.default_rng(3),
-                         RiskConfig(particle=ParticleFilterConfig(n_particles=256)))
-    lean = RiskEstimator(params, np.random.default_rng(3),
+                         RiskConfig(particle=ParticleFilterConfig(n_particles=256),
+                                    ensemble=every))
+    lean = RiskEstimator(params, np.random.default_rng(3),  # the default since 2026-12-22
                          RiskConfig(ensemble=EnsembleConfig(update_unweighted_members=False)))
     small_features = FeatureExtractor().extract(small)
     small_llr = params.log_likelihood_ratio(params.standardise(small_features))

@@ -73,7 +73,8 @@ def test_map_file_round_trip_and_errors(tmp_path: Path) -> None:
     back = MonotoneMap.load(tmp_path / "m.json")
     np.testing.assert_array_equal(back.knots_y, m.knots_y)
     assert (back.source, back.n_samples) == ("test", 12)
-    with pytest.raises(ValueError, match=r"knots_y must increase strictly: knots_y\[1\]"):
+    with pytest.raises(ValueError,
+                       match=r"knots_y must increase strictly: knots_y\[0\] = 0.0, knots_y\[1\]"):
         MonotoneMap(np.array([0.0, 0.3, 1.0]), np.array([0.0, 0.0, 1.0]))
     with pytest.raises(ValueError, match="knots_x must run from 0 to 1"):
         MonotoneMap(np.array([0.1, 1.0]), np.array([0.0, 1.0]))
@@ -120,3 +121,32 @@ def test_replay_calibration_option(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"calibration must be one of \('sim', 'real'\), got "
                                          r"'tuned'"):
         ReplayConfig(calibration="tuned")
+
+
+def test_reliability_bins_and_png(tmp_path: Path) -> None:
+    from rarl_safe.risk.offline.reliability_plots import BIN_EDGES, binned, reliability_png
+
+    p = np.array([0.0, 0.0005, 0.0015, 0.03, 0.03, 0.7, 1.0])
+    y = np.array([0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
+    mean_p, rate, count, positive = binned(p, y)
+    assert count.sum() == p.size and count.size == len(BIN_EDGES) - 1
+    assert count[0] == 2 and positive[0] == 1 and rate[0] == 0.5  # [0, 0.001)
+    assert count[-1] == 2 and mean_p[-1] == pytest.approx(0.85)  # [0.5, 1], 1 included
+    assert np.isnan(rate[2])  # an empty bin
+    pytest.importorskip("matplotlib")
+    assert reliability_png(tmp_path / "r.png", "test", y, {"a": p})
+    assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_label_diagnosis_counts_episodes() -> None:
+    from rarl_safe.risk.features import FEATURE_NAMES
+    from rarl_safe.risk.offline.real_calibration import label_diagnosis
+
+    y = np.array([0, 1, 1, 0, 0, 1], dtype=float)
+    s = {"labels": y, "vehicle": np.array([0, 1, 1, 2, 2, 3]),
+         "event_speed_mps": np.array([1.0, 3.0]), "event_ttc_s": np.array([1.2, 0.8]),
+         "features": np.tile(y[:, None], (1, len(FEATURE_NAMES)))}
+    d = label_diagnosis(s)
+    assert d["scored_vehicles"] == 4 and d["vehicles_with_positive_steps"] == 2
+    assert d["event_steps"] == 2 and d["event_speed_mps"]["median"] == 2.0
+    assert d["feature_auroc"]["barrier_m"] == 1.0

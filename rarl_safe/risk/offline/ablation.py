@@ -114,9 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="folder for the reliability diagram of the held-out rollouts "
                              "(reliability_sumo.png)")
     args = parser.parse_args(argv)
+    stamp = run_stamp()  # the code that runs: taken before it does
     report = ablation(load_default_params(), RiskConfig(), args.validation_seed,
                       args.test_seed, args.duration_s, args.cache, args.plots)
-    report["run"] = run_stamp()
+    report["run"] = stamp
     write_json(report, args.out)
     print(json.dumps(report, indent=1))
     return 0

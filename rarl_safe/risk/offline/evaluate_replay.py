@@ -25,12 +25,14 @@ from numpy.typing import NDArray
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
+from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
 from rarl_safe.risk.offline.labels import (
     conflict_events,
     future_conflict_labels,
     time_to_collision_s,
 )
 from rarl_safe.risk.offline.metrics import auroc, brier, ece
+from rarl_safe.risk.offline.provenance import run_stamp
 from rarl_safe.risk.params import RiskParams, load_default_params
 from rarl_safe.risk.scene import check_scene
 from scenarios.replay import LaneMap, Trajectories, load_commonroad, load_ngsim_csv, replay_scenes
@@ -43,9 +45,9 @@ HIST_EDGES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
                     seed: int = 0, lane_map: LaneMap | None = None) -> dict[str, Any]:
     """Run the estimator over a recording; per valid sample: each model's posterior mean, the
-    TTC baseline, the label and the vehicle's column; the follower speed and TTC at every
-    conflict event (``event_*``, present steps). Vehicles of different segments never share a
-    scene and have distinct ids (so distinct columns below)."""
+    TTC baseline, the label, the raw features and the vehicle's column; the follower speed and
+    TTC at every conflict event (``event_*``, present steps). Vehicles of different segments
+    never share a scene and have distinct ids (so distinct columns below)."""
     est = RiskEstimator(params, np.random.default_rng(seed),
                         replace(cfg, ensemble=replace(cfg.ensemble,
                                                       update_unweighted_members=True)))
@@ -57,6 +59,8 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     present = np.zeros(shape, dtype=bool)
     ttc = np.full(shape, np.inf)
     speed = np.zeros(shape)
+    extractor = FeatureExtractor(cfg.features, cfg.aggressiveness)  # the estimator's own, apart
+    features = np.zeros((*shape, len(FEATURE_NAMES)))
     preds = {name: np.zeros(shape) for name in (*MODEL_NAMES, "ensemble")}
     inv_ttc = np.zeros(shape)
     for scene in replay_scenes(t, lane_map):
@@ -67,6 +71,7 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
         present[k, cols] = True
         ttc[k, cols] = time_to_collision_s(checked)
         speed[k, cols] = checked.speed_mps
+        features[k, cols] = extractor.extract(checked)
         inv_ttc[k, cols] = 1.0 / np.maximum(ttc[k, cols], 1e-6)  # 1 / inf = 0, no warning
         preds["ensemble"][k, cols] = out.mean
         for name in MODEL_NAMES:
@@ -80,7 +85,8 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     vehicle = np.broadcast_to(np.arange(len(ids)), shape)
     return {"labels": labels[valid], "present": {n: p[present] for n, p in preds.items()},
             **{n: p[valid] for n, p in preds.items()},
-            "vehicle": vehicle[valid], "event_speed_mps": speed[events & present],
+            "vehicle": vehicle[valid], "features": features[valid],
+            "event_speed_mps": speed[events & present],
             "event_ttc_s": ttc[events & present],
             "ttc_baseline": (inv_ttc[valid] > 1.0 / cfg.labels.ttc_threshold_s).astype(float)}
 
@@ -164,7 +170,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="folder with commonroad-ngsim/ and ngsim-peachtree-sample/")
     parser.add_argument("--out", type=Path, default=Path("risk_eval/replay_metrics.json"))
     args = parser.parse_args(argv)
+    stamp = run_stamp()  # the code that runs: taken before it does
     metrics = replay_metrics(args.data, load_default_params(), RiskConfig())
+    metrics["run"] = stamp
     write_json(metrics, args.out)
     for name, m in metrics.get("recordings", {}).items():
         scores = " ".join(f"{k} auroc {m[k]['auroc']:.3f} brier {m[k]['brier']:.4f}"

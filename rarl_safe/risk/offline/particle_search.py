@@ -112,10 +112,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("risk_eval") / "particle_search.json")
     parser.add_argument("--duration-s", type=float, default=180.0)
     args = parser.parse_args(argv)
+    stamp = run_stamp()  # the code that runs: taken before it does
     cfg = RiskConfig()
     report = search(load_default_params(), cfg, rollouts([2], args.duration_s, cfg, args.cache),
                     rollouts([3], args.duration_s, cfg, args.cache))
-    report["run"] = run_stamp()
+    report["run"] = stamp
     write_json(report, args.out)
     print(json.dumps({k: report[k] for k in ("best", "best_on_test")}, indent=1))
     return 0

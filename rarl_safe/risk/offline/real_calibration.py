@@ -6,9 +6,10 @@ Evaluated leave one recording out: for each recording, the map fitted on all the
 recordings is applied to it; per recording (the figures that count: pooling recordings with
 positive rates from 0.5 % to 20 % rewards telling recordings apart) and pooled beside
 (the held-out predictions concatenated): AUROC, Brier score and ECE of the raw and the
-recalibrated ensemble and of the TTC baseline. ``--ship`` writes the map fitted on every
-recording as ``rarl_safe/risk/data/real_calibration.json``; ``--plots DIR`` draws the
-reliability diagram of each held-out recording.
+recalibrated ensemble and of the TTC baseline (and, for comparison, of a Platt map
+``sigmoid(a logit p + b)`` fitted the same way, not shipped). ``--ship`` writes the map
+fitted on every recording as ``rarl_safe/risk/data/real_calibration.json``; ``--plots DIR``
+draws the reliability diagram of each held-out recording.
 
 Usage: ``python -m rarl_safe.risk.offline.real_calibration --data ../shared/data
 --out DIR/real_calibration_metrics.json [--plots DIR] [--ship]``.
@@ -25,10 +26,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe.risk.calibration import apply_map
 from rarl_safe.risk.config import RiskConfig
+from rarl_safe.risk.features import FEATURE_NAMES
 from rarl_safe.risk.offline.evaluate_replay import load_recordings, score_recording, write_json
 from rarl_safe.risk.offline.metrics import auroc, brier, ece
 from rarl_safe.risk.offline.provenance import run_stamp
+from rarl_safe.risk.offline.sequence_calibration import fit_map as fit_platt
 from rarl_safe.risk.params import RiskParams, load_default_params
 from rarl_safe.risk.recalibration import REAL_CALIBRATION_FILE, MonotoneMap, isotonic_map
 
@@ -69,7 +73,11 @@ def label_diagnosis(s: dict[str, Any]) -> dict[str, Any]:
             "event_steps": int(speed.size),
             "event_speed_mps": ({"min": float(speed.min()), "median": float(np.median(speed)),
                                  "max": float(speed.max())} if speed.size else None),
-            "event_ttc_s_median": float(np.median(ttc)) if ttc.size else None}
+            "event_ttc_s_median": float(np.median(ttc)) if ttc.size else None,
+            # each feature alone as a score (below 0.5: lower values are the riskier ones)
+            "feature_auroc": ({name: auroc(s["features"][:, j], y)
+                               for j, name in enumerate(FEATURE_NAMES)}
+                              if y.size and 0 < y.sum() < y.size else None)}
 
 
 def fit_map(scored: dict[str, dict[str, Any]], names: Sequence[str]) -> MonotoneMap:
@@ -91,6 +99,10 @@ def leave_one_out(scored: dict[str, dict[str, Any]]) -> dict[str, Any]:
         mapping = fit_map(scored, others)
         y, raw = rec["labels"], rec["ensemble"]
         recal = mapping(raw)
+        # the two-parameter alternative, for comparison: Platt on the logit (not shipped)
+        fit_p = np.concatenate([scored[n]["ensemble"] for n in others])
+        fit_y = np.concatenate([scored[n]["labels"] for n in others])
+        platt = apply_map(raw, *fit_platt(fit_p, fit_y))
         predictions[name] = recal
         per[name] = {"scenario_type": rec["scenario_type"], "samples": int(y.size),
                      "positive": int(y.sum()),
@@ -100,6 +112,7 @@ def leave_one_out(scored: dict[str, dict[str, Any]]) -> dict[str, Any]:
                          [scored[n]["labels"] for n in others]).mean()),
                      "ensemble_sim_calibration": _scores(raw, y),
                      "ensemble_real_calibration": _scores(recal, y),
+                     "ensemble_platt_calibration_not_shipped": _scores(platt, y),
                      "ttc_baseline": _scores(rec["ttc_baseline"], y),
                      "mean_prediction": {"sim": float(raw.mean()), "real": float(recal.mean())},
                      "labels": rec.get("diagnosis")}
@@ -128,13 +141,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="write the map fitted on every recording as the shipped "
                              "rarl_safe/risk/data/real_calibration.json")
     args = parser.parse_args(argv)
+    stamp = run_stamp()  # the code that runs: taken before it does
     scored = scored_recordings(args.data, load_default_params(), RiskConfig())
     if not scored:
         raise ValueError(f"no recordings found under {args.data}")
     report = leave_one_out(scored)
     predictions = report.pop("_predictions")
     full = fit_map(scored, list(scored))
-    report["run"] = {**run_stamp(), "params": "shipped risk_params.json"}
+    report["run"] = {**stamp, "params": "shipped risk_params.json"}
     report["shipped_map"] = full.to_json_dict()
     write_json(report, args.out)
     if args.ship:
