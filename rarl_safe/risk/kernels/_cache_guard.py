@@ -4,11 +4,12 @@ numba's cache (``@njit(cache=True)``: ``__pycache__/<module>.<function>-<line>.*
 to the source) is checked against the timestamp of the file that defines a kernel only, while
 the cached machine code contains every kernel it calls: after an edit of ``kernels/sum.py``
 alone, the cached ``estimator_step`` would go on running the old ``pairwise_sum`` (numba issues
-1833 and 9483). So at import a digest of every ``_kernels_*.py`` source of the package is
-compared with the one stored beside the cache; when they differ, the kernels' cache files are
-removed (they compile again on first use) and the new digest is stored. This runs when the
-module is imported, which ``rarl_safe/risk/__init__.py`` does first (kernels load from the
-cache at their first call, after every import).
+1833 and 9483). So at import a digest of every ``*.py`` source of ``rarl_safe/risk/kernels/``
+is compared with the one stored beside the cache; when they differ, the kernels' cache files
+(every numba cache file of that folder's ``__pycache__``: only kernels live there) are removed
+(they compile again on first use) and the new digest is stored. This runs when the module is
+imported, which ``rarl_safe/risk/kernels/__init__.py`` does first, so before any kernel module
+can load (kernels load from the cache at their first call, after every import).
 
 Not covered: a cache moved elsewhere with ``NUMBA_CACHE_DIR``, and a cache directory that
 cannot be written (an installed package, where an install rewrites every file and numba's own
