@@ -5,11 +5,10 @@ over to real traffic, its order mostly does.
 The map is the isotonic (pool-adjacent-violators) regression of labels on the ensemble mean,
 made strictly increasing by interpolating linearly between the centres of its blocks, through
 (0, 0) below the first one and to (1, 1) above the last: an increasing map keeps the ranking
-(the AUROC) exactly and maps quantiles to quantiles, so it applies to the mean and the upper
-quantile; the variance follows by the delta method with the local slope, capped at
-``m (1 - m)``. Fitted by :mod:`rarl_safe.risk.offline.real_calibration`; shipped as
-``data/real_calibration.json``. The members keep their SUMO calibration (the map is fitted
-on the ensemble only).
+(the AUROC) exactly. It maps the ensemble's mean; the upper quantile and the variance keep
+the posterior's spread on the logit scale (see :meth:`MonotoneMap.apply`). Fitted by
+:mod:`rarl_safe.risk.offline.real_calibration`; shipped as ``data/real_calibration.json``.
+The members keep their SUMO calibration (the map is fitted on the ensemble only).
 """
 
 from __future__ import annotations
@@ -27,6 +26,7 @@ from numpy.typing import NDArray
 from rarl_safe.risk.estimate import RiskEstimate, risk_estimate
 
 FloatArray = NDArray[np.float64]
+PROB_FLOOR = 1e-6  # as the member maps' (calibration.PROB_FLOOR): logits stay finite
 REAL_CALIBRATION_FILE = "real_calibration.json"
 CALIBRATIONS = ("sim", "real")
 
@@ -74,11 +74,21 @@ class MonotoneMap:
         return np.asarray(np.diff(self.knots_y)[k] / np.diff(self.knots_x)[k])
 
     def apply(self, est: RiskEstimate) -> RiskEstimate:
-        """The ensemble's mean and upper quantile through the map, its variance by the delta
-        method (capped at ``m (1 - m)``); the members unchanged."""
-        mean = self(est.mean)
-        variance = np.minimum(est.variance * self.slope(est.mean) ** 2, mean * (1.0 - mean))
-        return risk_estimate(est.ids, mean, variance, self(est.upper_quantile),
+        """The ensemble's mean through the map (what the map was fitted on); its spread kept
+        on the logit scale: the upper quantile and the variance move with the mean's shift
+        ``c = logit(map(m)) - logit(m)`` (``q -> sigmoid(logit q + c)``, the variance by the
+        delta method of that shift at the mean, capped at ``m (1 - m)``), as a change of base
+        rate would move them. (The map itself is fitted on means only: sending the quantile
+        through it would read it far beyond the means it was fitted on.) The members
+        unchanged."""
+        raw = np.clip(est.mean, PROB_FLOOR, 1.0 - PROB_FLOOR)
+        mean = np.clip(self(est.mean), PROB_FLOOR, 1.0 - PROB_FLOOR)
+        shift = _logit(mean) - _logit(raw)
+        upper = np.asarray(1.0 / (1.0 + np.exp(-(_logit(
+            np.clip(est.upper_quantile, PROB_FLOOR, 1.0 - PROB_FLOOR)) + shift))))
+        slope = mean * (1.0 - mean) / (raw * (1.0 - raw))
+        variance = np.minimum(est.variance * slope**2, mean * (1.0 - mean))
+        return risk_estimate(est.ids, mean, variance, np.maximum(upper, mean),
                              est.members, est.shield_statistic)
 
     def to_json_dict(self) -> dict[str, Any]:
@@ -105,6 +115,10 @@ class MonotoneMap:
     @classmethod
     def load(cls, path: Path) -> MonotoneMap:
         return cls.from_json_dict(json.loads(Path(path).read_text()))
+
+
+def _logit(p: FloatArray) -> FloatArray:
+    return np.asarray(np.log(p) - np.log1p(-p))
 
 
 def isotonic_map(p: FloatArray, y: FloatArray, source: str = "") -> MonotoneMap:

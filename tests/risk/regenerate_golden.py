@@ -16,6 +16,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from tests.risk.test_fast_path import scene_sequence
 PATH = Path(__file__).parent / "data" / "golden_risk_step.json"
 
 
-def estimates(case: str) -> list[dict[str, object]]:
+def estimates(case: str) -> list[dict[str, Any]]:
     """The estimates of one golden case, as ``test_estimator_reproduces_recorded_posteriors``
     computes them."""
     name, size = case.split("/")
@@ -35,7 +36,7 @@ def estimates(case: str) -> list[dict[str, object]]:
         params = replace(synthetic_params(), particle_evidence_weight=0.5)
     n = int(size[1:])
     est = RiskEstimator(params, np.random.default_rng(7), RiskConfig())
-    out: list[dict[str, object]] = []
+    out: list[dict[str, Any]] = []
     for scene in scene_sequence(n, 6, seed=n):
         res = est.update(scene)
         out.append({"ids": list(res.ids), "mean": res.mean.tolist(),
@@ -64,13 +65,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.cases is not None and case not in args.cases:
             for got, want in zip(steps, golden["estimates"][case], strict=True):
                 for field in ("mean", "upper_quantile", "variance"):
-                    np.testing.assert_allclose(got[field], want[field], rtol=1e-12,
-                                               atol=1e-14, err_msg=f"{case}: {field} changed")
+                    np.testing.assert_allclose(np.asarray(got[field], dtype=float),
+                                               want[field], rtol=1e-12, atol=1e-14,
+                                               err_msg=f"{case}: {field} changed")
             fresh[case] = golden["estimates"][case]
             continue
         for got, want in zip(steps, golden["estimates"][case], strict=True):
             for member in args.unchanged:
-                np.testing.assert_allclose(got["members"][member],  # type: ignore[index]
+                np.testing.assert_allclose(got["members"][member],
                                            want["members"][member], rtol=1e-12, atol=1e-14,
                                            err_msg=f"{case}: member {member} changed")
     golden["estimates"] = fresh

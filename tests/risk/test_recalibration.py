@@ -51,17 +51,26 @@ def test_isotonic_map_is_strictly_increasing_and_calibrates() -> None:
     assert np.all(np.diff(m(fine)) > 0)  # strictly increasing everywhere
 
 
-def test_apply_maps_mean_and_quantile_and_caps_the_variance() -> None:
+def test_apply_maps_the_mean_and_shifts_the_spread_on_the_logit_scale() -> None:
     m = MonotoneMap(np.array([0.0, 0.01, 0.05, 1.0]), np.array([0.0, 0.05, 0.2, 1.0]))
     member = ModelEstimate(np.array([0.005]), np.array([1e-4]), np.array([0.02]))
     est = RiskEstimate(ids=("a", "b", "c"), mean=np.array([0.005, 0.03, 0.5]),
-                       variance=np.array([1e-5, 0.02, 0.01]),
+                       variance=np.array([1e-6, 0.02, 0.01]),
                        upper_quantile=np.array([0.008, 0.06, 0.7]),
                        members={"kalman": member}, shield_statistic="upper_quantile")
     out = m.apply(est)
     np.testing.assert_allclose(out.mean, [0.025, 0.125, 0.2 + 0.8 * 0.45 / 0.95])
-    np.testing.assert_allclose(out.upper_quantile, m(est.upper_quantile))
-    assert out.variance[0] == pytest.approx(1e-5 * 5.0**2)  # delta method, slope 5
+
+    def logit(p: np.ndarray) -> np.ndarray:
+        return np.log(p / (1.0 - p))
+
+    # the quantile moves by the mean's logit shift: odds ratio to the mean kept
+    np.testing.assert_allclose(logit(out.upper_quantile) - logit(out.mean),
+                               logit(est.upper_quantile) - logit(est.mean), rtol=1e-9)
+    assert np.all(out.upper_quantile >= out.mean)
+    assert np.all(np.diff(out.upper_quantile) > 0)  # the quantiles' order kept
+    slope = 0.025 * 0.975 / (0.005 * 0.995)  # d sigmoid(logit p + c) / dp at the mean
+    assert out.variance[0] == pytest.approx(1e-6 * slope**2)
     assert out.variance[1] == pytest.approx(out.mean[1] * (1 - out.mean[1]))  # capped
     assert out.members["kalman"] is member and out.ids == est.ids
     assert out.for_shield() is out.upper_quantile
