@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rarl_safe.risk.evaluate import MODEL_NAMES, plot, scores
+from rarl_safe.risk.offline.evaluate import MODEL_NAMES, plot, scores
 
 pytest.importorskip("matplotlib")
 

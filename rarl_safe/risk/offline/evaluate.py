@@ -3,8 +3,9 @@
 Writes ``metrics.json`` to ``--out`` (per model: ``auroc``, ``brier``, ``ece``; the
 thresholded-TTC baseline under ``ttc_baseline``; reliability-diagram data; ``calibration``,
 the sequence-calibration search; ``context``, the context recogniser's accuracy and confusion
-matrices; ``replay``, the metrics on recorded NGSIM scenes when ``--replay-data`` is given)
-and, when matplotlib is installed, ``reliability.png``. ``--refit`` also replaces the shipped
+matrices; ``replay``, the metrics on recorded NGSIM scenes when ``--replay-data`` is given),
+the fitted ``risk_params.json`` and, when matplotlib is installed, ``reliability.png``.
+``--refit`` also replaces the shipped
 parameters (``rarl_safe/risk/data/risk_params.json``, ``context_params.json``).
 ``--cache DIR`` keeps the rollouts as ``.npz`` files. The AVs change lanes by the reference MOBIL
 decision unless ``--no-mobil``. Wire into the CLI as ``main(argv)``.
@@ -18,28 +19,29 @@ import os
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rarl_safe.risk.calibration import fit_sequence_calibration
-from rarl_safe.risk.collect import Rollout, collect_rollout
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.context import CONTEXT_PARAMS_FILE
-from rarl_safe.risk.context_eval import context_metrics
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
 from rarl_safe.risk.features import FEATURE_NAMES
-from rarl_safe.risk.fit import fit_params
-from rarl_safe.risk.metrics import auroc, brier, ece, reliability
+from rarl_safe.risk.offline.collect import Rollout, collect_rollout
+from rarl_safe.risk.offline.context_eval import context_metrics
+from rarl_safe.risk.offline.fit import fit_params
+from rarl_safe.risk.offline.metrics import auroc, brier, ece, reliability
+from rarl_safe.risk.offline.sequence_calibration import fit_sequence_calibration
 from rarl_safe.risk.params import DEFAULT_PARAMS_FILE, RiskParams
 
 FloatArray = NDArray[np.float64]
 SCENARIOS = ("highway-merge-v0", "intersection-v0", "roundabout-v0")
 DEMANDS = ("low", "medium", "heavy")
-SHIPPED = Path(__file__).resolve().parent / "data" / DEFAULT_PARAMS_FILE
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / DEFAULT_PARAMS_FILE
 
 
 CONTEXT_SHIPPED = SHIPPED.parent / CONTEXT_PARAMS_FILE
@@ -70,6 +72,12 @@ def rollouts(seeds: Sequence[int], duration_s: float, cfg: RiskConfig,
     return out
 
 
+def every_member(cfg: RiskConfig) -> RiskConfig:
+    """``cfg`` with every member run and reported, whatever its ensemble weight (the
+    evaluations score each member)."""
+    return replace(cfg, ensemble=replace(cfg.ensemble, update_unweighted_members=True))
+
+
 def stack(runs: Sequence[Rollout]) -> tuple[FloatArray, NDArray[np.int8]]:
     """(S, F) features and (S,) labels of every valid (step, vehicle) sample."""
     return (np.concatenate([r.features[r.valid] for r in runs]),
@@ -80,7 +88,7 @@ def predictions(run: Rollout, params: RiskParams, cfg: RiskConfig,
                 seed: int) -> dict[str, FloatArray]:
     """Each model's and the ensemble's posterior mean at every valid sample of one rollout,
     running the filters step by step as they would run online."""
-    est = RiskEstimator(params, np.random.default_rng(seed), cfg)
+    est = RiskEstimator(params, np.random.default_rng(seed), every_member(cfg))
     out = {name: np.zeros(run.present.shape) for name in (*MODEL_NAMES, "ensemble")}
     for t in range(run.present.shape[0]):
         ids, cols = run.step_ids(t)
@@ -201,7 +209,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m rarl_safe.risk.evaluate``: the same as ``rarl-safe risk-eval``."""
+    """``python -m rarl_safe.risk.offline.evaluate``: the same as ``rarl-safe risk-eval``."""
     parser = argparse.ArgumentParser(prog="risk-eval", description=__doc__.splitlines()[0])
     add_arguments(parser)
     return run(parser.parse_args(argv))
@@ -226,10 +234,11 @@ def run(args: argparse.Namespace) -> int:
     params, metrics = evaluate(train, args.train_seeds[-1], test, cfg, source)
     context_params, metrics["context"] = context_metrics(train, test, SCENARIOS, source)
     if args.replay_data is not None:
-        from rarl_safe.risk.evaluate_replay import replay_metrics
+        from rarl_safe.risk.offline.evaluate_replay import replay_metrics
 
         metrics["replay"] = replay_metrics(args.replay_data, params, cfg, args.out)
     write_json(metrics, args.out / "metrics.json")
+    params.save(args.out / DEFAULT_PARAMS_FILE)  # the fit, shipped or not
     plotted = plot(metrics, args.out / "reliability.png")
     if args.refit:
         params.save(SHIPPED)

@@ -1,9 +1,9 @@
 """The risk models on recorded (NGSIM-derived) scenes: metrics where the recorded future gives
 labels, and the distribution of the posterior risk by scenario type (``risk-eval
 --replay-data DIR``, which scores the parameters it has just fitted; ``python -m
-rarl_safe.risk.evaluate_replay`` scores the shipped ones).
+rarl_safe.risk.offline.evaluate_replay`` scores the shipped ones).
 
-Labels follow :mod:`rarl_safe.risk.labels` on the recorded trajectories, with one change: a
+Labels follow :mod:`rarl_safe.risk.offline.labels` on the recorded trajectories, with one change: a
 step is only scored when the vehicle is still recorded at the end of its horizon (a recording
 window ends where the road goes on, so leaving it is censoring, not safety).
 """
@@ -15,6 +15,7 @@ import json
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +25,14 @@ from numpy.typing import NDArray
 from rarl_safe.risk.config import RiskConfig
 from rarl_safe.risk.estimate import MODEL_NAMES
 from rarl_safe.risk.estimator import RiskEstimator
-from rarl_safe.risk.labels import conflict_events, future_conflict_labels, time_to_collision_s
-from rarl_safe.risk.metrics import auroc, brier, ece
+from rarl_safe.risk.features import FEATURE_NAMES, FeatureExtractor
+from rarl_safe.risk.offline.labels import (
+    conflict_events,
+    future_conflict_labels,
+    time_to_collision_s,
+)
+from rarl_safe.risk.offline.metrics import auroc, brier, ece
+from rarl_safe.risk.offline.provenance import run_stamp
 from rarl_safe.risk.params import RiskParams, load_default_params
 from rarl_safe.risk.scene import check_scene
 from scenarios.replay import LaneMap, Trajectories, load_commonroad, load_ngsim_csv, replay_scenes
@@ -38,9 +45,12 @@ HIST_EDGES = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
                     seed: int = 0, lane_map: LaneMap | None = None) -> dict[str, Any]:
     """Run the estimator over a recording; per valid sample: each model's posterior mean, the
-    TTC baseline and the label. Vehicles of different segments never share a scene and
-    have distinct ids (so distinct columns below)."""
-    est = RiskEstimator(params, np.random.default_rng(seed), cfg)
+    TTC baseline, the label, the raw features and the vehicle's column; the follower speed and
+    TTC at every conflict event (``event_*``, present steps). Vehicles of different segments
+    never share a scene and have distinct ids (so distinct columns below)."""
+    est = RiskEstimator(params, np.random.default_rng(seed),
+                        replace(cfg, ensemble=replace(cfg.ensemble,
+                                                      update_unweighted_members=True)))
     first = int(t.step.min())
     steps = int(t.step.max()) - first + 1
     ids = sorted(set(t.vehicle_id))
@@ -48,6 +58,9 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     shape = (steps, len(ids))
     present = np.zeros(shape, dtype=bool)
     ttc = np.full(shape, np.inf)
+    speed = np.zeros(shape)
+    extractor = FeatureExtractor(cfg.features, cfg.aggressiveness)  # the estimator's own, apart
+    features = np.zeros((*shape, len(FEATURE_NAMES)))
     preds = {name: np.zeros(shape) for name in (*MODEL_NAMES, "ensemble")}
     inv_ttc = np.zeros(shape)
     for scene in replay_scenes(t, lane_map):
@@ -57,6 +70,8 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
         out = est.update(scene)
         present[k, cols] = True
         ttc[k, cols] = time_to_collision_s(checked)
+        speed[k, cols] = checked.speed_mps
+        features[k, cols] = extractor.extract(checked)
         inv_ttc[k, cols] = 1.0 / np.maximum(ttc[k, cols], 1e-6)  # 1 / inf = 0, no warning
         preds["ensemble"][k, cols] = out.mean
         for name in MODEL_NAMES:
@@ -67,8 +82,12 @@ def score_recording(t: Trajectories, params: RiskParams, cfg: RiskConfig,
     still_there = np.zeros(shape, dtype=bool)
     still_there[: steps - h] = present[h:]
     valid &= still_there
+    vehicle = np.broadcast_to(np.arange(len(ids)), shape)
     return {"labels": labels[valid], "present": {n: p[present] for n, p in preds.items()},
             **{n: p[valid] for n, p in preds.items()},
+            "vehicle": vehicle[valid], "features": features[valid],
+            "event_speed_mps": speed[events & present],
+            "event_ttc_s": ttc[events & present],
             "ttc_baseline": (inv_ttc[valid] > 1.0 / cfg.labels.ttc_threshold_s).astype(float)}
 
 
@@ -95,15 +114,22 @@ def distribution(p: FloatArray) -> dict[str, Any]:
             "histogram": hist.tolist()}
 
 
+def load_recordings(data_dir: Path) -> list[tuple[Trajectories, LaneMap | None]]:
+    """``data_dir/commonroad-ngsim/*.xml`` (with their lane maps) and
+    ``data_dir/ngsim-peachtree-sample/*.csv``, in that order, sorted by name."""
+    recordings: list[tuple[Trajectories, LaneMap | None]] = [
+        load_commonroad(p) for p in sorted((data_dir / "commonroad-ngsim").glob("*.xml"))]
+    recordings += [(load_ngsim_csv(p), None) for p in
+                   sorted((data_dir / "ngsim-peachtree-sample").glob("*.csv"))]
+    return recordings
+
+
 def replay_metrics(data_dir: Path, params: RiskParams, cfg: RiskConfig,
                    out_dir: Path | None = None) -> dict[str, Any]:
     """Metrics per recording and pooled, and the ensemble's posterior distribution by
     scenario type, over ``data_dir/commonroad-ngsim/*.xml`` and
     ``data_dir/ngsim-peachtree-sample/*.csv``."""
-    recordings: list[tuple[Trajectories, LaneMap | None]] = [
-        load_commonroad(p) for p in sorted((data_dir / "commonroad-ngsim").glob("*.xml"))]
-    recordings += [(load_ngsim_csv(p), None) for p in
-                   sorted((data_dir / "ngsim-peachtree-sample").glob("*.csv"))]
+    recordings = load_recordings(data_dir)
     if not recordings:
         return {"note": f"no recordings found under {data_dir}"}
     per_file: dict[str, Any] = {}
@@ -135,16 +161,18 @@ def write_json(data: dict[str, Any], path: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m rarl_safe.risk.evaluate_replay``: the recorded-scene table with the
+    """``python -m rarl_safe.risk.offline.evaluate_replay``: the recorded-scene table with the
     *shipped* parameters (``risk-eval --replay-data`` scores the parameters it has just
     fitted instead)."""
-    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.evaluate_replay",
+    parser = argparse.ArgumentParser(prog="python -m rarl_safe.risk.offline.evaluate_replay",
                                      description=main.__doc__)
     parser.add_argument("--data", type=Path, default=Path("../shared/data"),
                         help="folder with commonroad-ngsim/ and ngsim-peachtree-sample/")
     parser.add_argument("--out", type=Path, default=Path("runs/risk_eval/replay_metrics.json"))
     args = parser.parse_args(argv)
+    stamp = run_stamp()  # the code that runs: taken before it does
     metrics = replay_metrics(args.data, load_default_params(), RiskConfig())
+    metrics["run"] = stamp
     write_json(metrics, args.out)
     for name, m in metrics.get("recordings", {}).items():
         scores = " ".join(f"{k} auroc {m[k]['auroc']:.3f} brier {m[k]['brier']:.4f}"
