@@ -45,6 +45,7 @@ from torch import Tensor
 
 from rarl_safe.learners.base import EnvSpec, Transition
 from rarl_safe.learners.common.onpolicy import OnPolicyBase, OnPolicyConfig
+from rarl_safe.learners.common.optim import Adam
 from rarl_safe.learners.common.trust_region import (
     CASE_FEASIBLE_ACTIVE,
     backtracking_line_search,
@@ -96,7 +97,7 @@ class MACPO(OnPolicyBase):
     def __init__(self, config: MACPOConfig, env_spec: EnvSpec, *, seed: int) -> None:
         super().__init__(config, env_spec, seed=seed)
         # the context head learns alone (detached features); the actor moves by CPO steps
-        self.actor_opt = torch.optim.Adam(self.context_head.parameters(), lr=config.lr_actor,
+        self.actor_opt = Adam(self.context_head.parameters(), lr=config.lr_actor,
                                           eps=1e-5)
         self._ep_len: dict[int, int] = {}
         self._done_lens: list[int] = []

@@ -29,6 +29,7 @@ from rarl_safe.learners.base import (
 from rarl_safe.learners.common.gae import gae
 from rarl_safe.learners.common.networks import ContextHead, Critic, make_actor
 from rarl_safe.learners.common.normalise import ObsNormaliser, ValueNormaliser
+from rarl_safe.learners.common.optim import Adam
 from rarl_safe.learners.common.storage import RolloutStorage
 
 
@@ -68,7 +69,7 @@ class OnPolicyConfig(CommonConfig):
 
 
 def adam(params: Any, lr: float) -> torch.optim.Adam:
-    return torch.optim.Adam(params, lr=lr, eps=1e-5)
+    return Adam(params, lr=lr, eps=1e-5)
 
 
 class OnPolicyBase(Algorithm):

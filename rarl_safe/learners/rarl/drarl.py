@@ -50,6 +50,7 @@ from rarl_safe.learners.base import (
 )
 from rarl_safe.learners.common.networks import MLP, ContextHead
 from rarl_safe.learners.common.normalise import ObsNormaliser
+from rarl_safe.learners.common.optim import Adam
 from rarl_safe.learners.rarl.replay import ReplayBuffer
 from rarl_safe.learners.rarl.shaping import (
     EtaSchedule,
@@ -145,7 +146,7 @@ class DRARL(Algorithm):
         self.q_target = QNetwork(es.obs_dim + 1, es.n_actions, h, self.gen)
         self.q_target.load_state_dict(self.q.state_dict())
         self.context_head = ContextHead(self.q.mlp.feature_dim, es.n_contexts, self.gen)
-        self.opt = torch.optim.Adam([*self.q.parameters(), *self.context_head.parameters()],
+        self.opt = Adam([*self.q.parameters(), *self.context_head.parameters()],
                                     lr=config.lr)
         self.obs_norm = ObsNormaliser(es.obs_dim, config.obs_clip)
         self.buffer = ReplayBuffer(config.buffer_size, es.obs_dim)
