@@ -144,45 +144,91 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
     # ------------------------------------------------------------------ the shield step
     def _shield(self, scene: BridgeScene, actions: dict[str, Any],
                 ) -> tuple[dict[str, tuple[Any, ...]], dict[str, Any]]:
-        """Decode, filter, encode. Returns per agent (proposed action, executed action,
-        intervened, delta accel, fallback) and the actions for the env."""
+        """Decode, filter, encode, as arrays over the scene's vehicles. Returns per agent
+        (proposed action, executed action, intervened, delta accel, fallback) and the
+        actions for the env (the per-agent dicts of the PettingZoo boundary)."""
         env = self.env
-        live = set(env.agents)
         index = scene.index()
+        given = list(actions)
+        rows = [index.get(a) for a in given]
+        if given:
+            live = set(env.agents)
+            for agent, i in zip(given, rows, strict=True):
+                if i is None or agent not in live:
+                    raise ValueError(f"action for {agent!r}, which is not a live agent")
         accel = np.zeros(scene.n)
         lc = np.zeros(scene.n, dtype=np.int64)
-        rows: dict[str, int] = {}
-        for agent, act in actions.items():
-            i = index.get(agent)
-            if i is None or agent not in live:
-                raise ValueError(f"action for {agent!r}, which is not a live agent")
-            accel[i], lc[i] = self._decode(agent, act)
-            rows[agent] = i
-        if self.shielded:
-            safe_a, safe_lc, out, _ = self.filter.filter(scene, accel, lc)
-        else:
-            safe_a, safe_lc, out = accel, lc, None
+        if given:
+            at = np.array(rows, dtype=np.int64)
+            accel[at], lc[at] = self._decode_all(actions)
+        agents = [a for a in env.agents if a in index]
+        ai = np.array([index[a] for a in agents], dtype=np.int64)
+        keep = self._keep
         records: dict[str, tuple[Any, ...]] = {}
         inner: dict[str, Any] = {}
-        for agent in env.agents:
-            i = index.get(agent)
-            if i is None:
-                continue
-            given = agent in rows
-            proposed = np.asarray(actions[agent]) if given else self._keep
-            fallback = bool(out.fallback[i]) if out is not None else False
-            if not self.shielded:
-                if given:
-                    inner[agent] = actions[agent]
-                records[agent] = (proposed, np.asarray(proposed), False, 0.0, fallback)
-                continue
-            executed, exec_accel = self._encode(float(safe_a[i]), int(safe_lc[i]))
-            delta = exec_accel - float(accel[i])
-            changed = abs(delta) > 1e-9 or int(safe_lc[i]) != int(lc[i])
-            if given or changed:
-                inner[agent] = executed
-            records[agent] = (proposed, executed, changed, delta, fallback)
+        if not self.shielded:
+            for agent in agents:
+                act = actions.get(agent)
+                if act is None:
+                    records[agent] = (keep, keep, False, 0.0, False)
+                else:
+                    inner[agent] = act
+                    proposed = np.asarray(act)
+                    records[agent] = (proposed, proposed, False, 0.0, False)
+            return records, inner
+        safe_a, safe_lc, out, _ = self.filter.filter(scene, accel, lc)
+        executed, exec_accel = self._encode_all(safe_a[ai], safe_lc[ai])
+        delta = exec_accel - accel[ai]
+        changed = (np.abs(delta) > 1e-9) | (safe_lc[ai] != lc[ai])
+        fallback = (out.fallback[ai] if out is not None else np.zeros(len(ai), dtype=bool))
+        for agent, ex, ch, d, fb in zip(agents, executed, changed.tolist(), delta.tolist(),
+                                        fallback.tolist(), strict=True):
+            act = actions.get(agent)
+            if act is not None or ch:
+                inner[agent] = ex
+            records[agent] = (keep if act is None else np.asarray(act), ex, ch, d, fb)
         return records, inner
+
+    def _decode_all(self, actions: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """(accel, lane change) of every given action, in the dict's order: one array
+        operation when the actions stack into the expected shape, else agent by agent
+        (which names the first bad one)."""
+        env = self.env
+        vals = list(actions.values())
+        if env.action_type == "continuous":
+            arr = np.asarray(vals, dtype=float) if all(
+                np.shape(v) == (2,) for v in vals) else None
+            if arr is not None and np.isfinite(arr).all():
+                a = np.minimum(np.maximum(arr[:, 0], env.accel_min_mps2), env.accel_max_mps2)
+                thr = LANE_CHANGE_THRESHOLD
+                side = np.where(arr[:, 1] > thr, 1, np.where(arr[:, 1] < -thr, -1, 0))
+                return a, side.astype(np.int64)
+        else:
+            ks = np.asarray(vals)
+            n_act = 3 * len(env.accel_levels_mps2)
+            if ks.shape == (len(vals),) and ks.dtype.kind in "iu" and (
+                    not ks.size or (ks.min() >= 0 and ks.max() < n_act)):
+                ks = ks.astype(np.int64)
+                return env.accel_levels_mps2[ks // 3].astype(float), ks % 3 - 1
+        pairs = [self._decode(a, act) for a, act in actions.items()]
+        return (np.array([p[0] for p in pairs], dtype=float),
+                np.array([p[1] for p in pairs], dtype=np.int64))
+
+    def _encode_all(self, accel: np.ndarray, lane_change: np.ndarray,
+                    ) -> tuple[list[Any], np.ndarray]:
+        """:meth:`_encode` over arrays: the env actions (one per row) and their accels."""
+        if self.env.action_type == "continuous":
+            a32 = accel.astype(np.float32)
+            up = a32.astype(float) > accel  # never round up past the shield's bound
+            a32[up] = np.nextafter(a32[up], np.float32(-np.inf))
+            mat = np.empty((len(accel), 2), dtype=np.float32)
+            mat[:, 0], mat[:, 1] = a32, lane_change
+            return list(mat), a32.astype(float)
+        levels = self.env.accel_levels_mps2
+        below = levels[None, :] <= accel[:, None] + 1e-9
+        k = np.argmax(np.where(below, levels[None, :], -np.inf), axis=1)
+        k = np.where(below.any(axis=1), k, int(np.argmin(levels))).astype(np.int64)
+        return list(3 * k + lane_change.astype(np.int64) + 1), levels[k].astype(float)
 
     def _decode(self, agent: str, act: Any) -> tuple[float, int]:
         env = self.env
@@ -227,22 +273,26 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
         scene = self.env.world.scene
         barrier: dict[str, float] = {}
         if scene is not None and obs:
-            risk_v = self.filter.update_risk(scene)
-            bar_v = self.filter.barrier_m(scene)
+            risk_v = self.filter.update_risk(scene).tolist()
+            bar_v = self.filter.barrier_m(scene).tolist()
             index = scene.index()
             for a in obs:
                 i = index.get(a)
                 if i is not None:
-                    self._risk[a] = float(risk_v[i])
-                    barrier[a] = float(bar_v[i])
-        risk = {a: self._risk.get(a, 0.0) for a in obs}
+                    self._risk[a] = risk_v[i]
+                    barrier[a] = bar_v[i]
+        get = self._risk.get
+        risk = {a: get(a, 0.0) for a in obs}
         return risk, barrier
 
     def _with_risk(self, obs: dict[str, np.ndarray], risk: dict[str, float],
                    ) -> dict[str, np.ndarray]:
-        if not self.append_risk:
+        if not self.append_risk or not obs:
             return obs
-        return {a: np.append(o, np.float32(risk[a])).astype(np.float32) for a, o in obs.items()}
+        mat = np.empty((len(obs), self._obs_space.shape[0]), dtype=np.float32)
+        mat[:, :-1] = np.stack(list(obs.values()))
+        mat[:, -1] = np.array(list(risk.values()), dtype=np.float32)
+        return dict(zip(obs, mat, strict=True))
 
     def _annotate(self, agent: str, info: dict[str, Any], risk: dict[str, float],
                   barrier: dict[str, float], record: tuple[Any, ...] | None) -> None:
