@@ -20,8 +20,15 @@ For every scenario and demand level, in one run:
    leader, position or acceleration). ``bare / floor`` bounds the ratio any implementation
    of the env's API could reach: where it is below the target, the target cannot be met.
 
+5. *wrapper*: the same env inside :class:`rarl_safe.wrappers.ShieldedParallelEnv` (shield on,
+   risk posterior), the agents proposing the same IDM accelerations: the wrapper's own time
+   per step (``wrapper.step`` minus the inner ``env.step``: scene adaptation, risk update,
+   ``Shield.filter`` and the result handling) against SUMO's ``simulationStep`` timed inside
+   the same steps.
+
 The ratio env / bare steps per second is printed and written (atomically) to
-``benchmarks/results/env_step.json``; the target is at least 0.5.
+``benchmarks/results/env_step.json``, with env / "read + API" floor (target: at most 2) and
+wrapper / ``simulationStep`` (target: at most 0.5 at about 20 controlled vehicles).
 
 Every measurement is made ``--repeats`` times (interleaved) and the fastest run counts.
 
@@ -135,6 +142,62 @@ def run_env(sid: str, demand: str, share: float, warmup_s: float, steps: int,
     return elapsed / max(len(ctrl), 1), float(np.mean(ctrl)) if ctrl else 0.0, cmds, n_end
 
 
+def run_wrapped(sid: str, demand: str, share: float, warmup_s: float, steps: int,
+                ) -> tuple[float, float, float]:
+    """(wrapper's own time per step [s], SUMO's simulationStep per step [s], mean controlled)
+    over the timed window of the shielded, risk-annotated env."""
+    import libsumo
+
+    from rarl_safe.wrappers import ShieldedParallelEnv
+
+    dt = 0.1
+    inner = make(sid, demand=demand, av_share=share, seed=SEED,
+                 episode_s=warmup_s + steps * dt + 60.0)
+    env = ShieldedParallelEnv(inner, shield=True, seed=SEED)
+    timing = {"env": 0.0, "sumo": 0.0}
+    real_env_step, real_sim_step = inner.step, libsumo.simulationStep
+
+    def timed_env_step(actions: dict[str, Any]) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return real_env_step(actions)
+        finally:
+            timing["env"] += time.perf_counter() - t0
+
+    def timed_sim_step(*args: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return real_sim_step(*args)
+        finally:
+            timing["sumo"] += time.perf_counter() - t0
+
+    inner.step = timed_env_step  # type: ignore[method-assign]
+    libsumo.simulationStep = timed_sim_step
+    try:
+        env.reset(seed=SEED)
+        wrapper_s, sumo_s, ctrl, k = 0.0, 0.0, [], 0
+        while env.agents and k < round(warmup_s / dt) + steps:
+            sc = inner.world.scene
+            assert sc is not None
+            acc = idm_accel(sc, _v0(inner))
+            idx = sc.index()
+            actions = {a: np.array([acc[idx[a]], 0.0]) for a in env.agents}
+            timing["env"] = timing["sumo"] = 0.0
+            t0 = time.perf_counter()
+            env.step(actions)
+            t1 = time.perf_counter()
+            if inner.world.time_s > warmup_s:
+                wrapper_s += (t1 - t0) - timing["env"]
+                sumo_s += timing["sumo"]
+                ctrl.append(len(env.agents))
+            k += 1
+    finally:
+        libsumo.simulationStep = real_sim_step
+        env.close()
+    n = max(len(ctrl), 1)
+    return wrapper_s / n, sumo_s / n, float(np.mean(ctrl)) if ctrl else 0.0
+
+
 def run_bare(sid: str, demand: str, share: float, warmup_s: float, steps: int,
              cmds: Commands, floor: str = "") -> tuple[float, int]:
     """(step time [s] over the same window, vehicles at the end) of the replayed run.
@@ -200,9 +263,10 @@ def main() -> None:
     parser.add_argument("--out", type=Path,
                         default=Path(__file__).parent / "results" / "env_step.json")
     args = parser.parse_args()
+    load_before = os.getloadavg()
     rows: list[dict[str, Any]] = []
     print(f"{'scenario':<18}{'demand':<8}{'ctrl':>6}{'env st/s':>10}{'bare st/s':>11}"
-          f"{'ratio':>7}{'floor':>7}  same run")
+          f"{'ratio':>7}{'floor':>7}{'env/api':>8}{'wrap/sumo':>10}  same run")
     for sid in args.scenarios:
         for demand in args.demands:
             share = calibrate_share(sid, demand, args.warmup_s + args.steps * 0.1)
@@ -221,6 +285,9 @@ def main() -> None:
                     best[mode] = min(best.get(mode, np.inf), t)
                     n_bare = n_end if not mode else n_bare
             t_bare, t_read, t_api, t_min = best[""], best["read"], best["api"], best["min"]
+            wrapped = [run_wrapped(sid, demand, share, args.warmup_s, args.steps)
+                       for _ in range(args.repeats)]
+            t_wrap, t_sim, ctrl_wrap = min(wrapped, key=lambda w: w[0] / w[1])
             row = {"scenario": sid, "demand": demand, "av_share": share,
                    "controlled_mean": ctrl, "env_steps_per_s": 1.0 / t_env,
                    "bare_steps_per_s": 1.0 / t_bare, "ratio": t_bare / t_env,
@@ -229,12 +296,16 @@ def main() -> None:
                    "floor_min_step_us": t_min * 1e6,
                    "floor_read_ratio": t_bare / t_read, "floor_api_ratio": t_bare / t_api,
                    "floor_min_ratio": t_bare / t_min,
+                   "env_over_api_floor": t_env / t_api,
+                   "wrapper_step_us": t_wrap * 1e6, "wrapper_sumo_step_us": t_sim * 1e6,
+                   "wrapper_over_sumo_step": t_wrap / t_sim,
+                   "wrapper_controlled_mean": ctrl_wrap,
                    "same_trajectory": n_env == n_bare}
             rows.append(row)
             print(f"{sid:<18}{demand:<8}{ctrl:>6.1f}{row['env_steps_per_s']:>10.0f}"
                   f"{row['bare_steps_per_s']:>11.0f}{row['ratio']:>7.2f}"
-                  f"{row['floor_api_ratio']:>7.2f}  "
-                  f"{row['same_trajectory']}")
+                  f"{row['floor_api_ratio']:>7.2f}{row['env_over_api_floor']:>8.2f}"
+                  f"{row['wrapper_over_sumo_step']:>10.2f}  {row['same_trajectory']}")
     ratios = [r["ratio"] for r in rows]
     floors = [r["floor_api_ratio"] for r in rows]
     result = {"target_ratio": 0.5, "min_ratio": min(ratios), "median_ratio":
@@ -243,6 +314,11 @@ def main() -> None:
               "median_floor_api_ratio": float(np.median(floors)),
               "median_floor_min_ratio": float(np.median([r["floor_min_ratio"] for r in rows])),
               "rows_floor_below_target": sum(f < 0.5 for f in floors),
+              "target_env_over_api_floor": 2.0,
+              "max_env_over_api_floor": max(r["env_over_api_floor"] for r in rows),
+              "target_wrapper_over_sumo_step": 0.5,
+              "max_wrapper_over_sumo_step": max(r["wrapper_over_sumo_step"] for r in rows),
+              "load_average_before": list(load_before),
               "load_average": list(os.getloadavg()),
               "steps": args.steps, "warmup_s": args.warmup_s, "repeats": args.repeats,
               "machine": platform.platform(), "python": platform.python_version(),

@@ -21,8 +21,13 @@ per CPU second, mean / min / max agents, the vehicles in SUMO, the modules first
 inside the window (expected: none), torch's import time in a fresh interpreter, and the
 load average before and after.
 
+``--row METHOD on|off SHARE`` measures that one row and prints it as one JSON line (what
+``benchmarks/train_throughput_ab.py`` runs, under each build's ``PYTHONPATH``, to compare two
+builds in one run).
+
 Usage: python benchmarks/train_throughput.py [--steps 600] [--warmup-s 60] [--controlled 10]
        [--tolerance 0.05] [--max-probes 8] [--methods ...] [--av-share S]
+       [--row METHOD on|off SHARE]
 """
 
 from __future__ import annotations
@@ -176,7 +181,17 @@ def main() -> None:
                     help="use this share in every row instead of calibrating")
     ap.add_argument("--out", type=Path,
                     default=Path(__file__).parent / "results" / "train_throughput.json")
+    ap.add_argument("--row", nargs=3, metavar=("METHOD", "SHIELD", "SHARE"), default=None,
+                    help="measure one row (shield 'on' or 'off') and print it as JSON")
     a = ap.parse_args()
+    if a.row is not None:
+        method, shield, share = a.row
+        if shield not in ("on", "off"):
+            raise SystemExit(f"--row: shield must be 'on' or 'off', got {shield!r}")
+        with tempfile.TemporaryDirectory(prefix="rarl_tp_") as tmp:
+            r = measure(method, shield == "on", float(share), a.steps, a.warmup_s, Path(tmp))
+        print("ROW " + json.dumps(r), flush=True)
+        return
     if a.av_share is not None and not 0.0 < a.av_share <= 1.0:
         raise SystemExit(f"--av-share must be in (0, 1], got {a.av_share}")
     load_before = os.getloadavg()

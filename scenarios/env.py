@@ -178,8 +178,12 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
             return accel, lc
         at = np.array(rows, dtype=np.int64)
         if self.action_type == "continuous":
-            acts = np.array([np.asarray(a, dtype=float).reshape(2) for a in actions.values()],
-                            dtype=float).reshape(len(rows), 2)
+            vals = list(actions.values())
+            if all(np.shape(a) == (2,) for a in vals):
+                acts = np.asarray(vals, dtype=float)
+            else:
+                acts = np.array([np.asarray(a, dtype=float).reshape(2) for a in vals],
+                                dtype=float).reshape(len(rows), 2)
             accel[at] = np.minimum(np.maximum(acts[:, 0], self.accel_min_mps2),
                                    self.accel_max_mps2)
             lc[at] = np.where(acts[:, 1] > LANE_CHANGE_THRESHOLD, 1,
@@ -222,20 +226,24 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         all_ids = ego_ids + new
         ego = np.array([index[a] for a in all_ids], dtype=np.int64)
         obs_mat = self.observer.observe(sc, ego)
-        applied = np.array([accel[prev_index[a]] for a in all_ids[:len(ego_ids)]]
-                           + [0.0] * len(new))
-        lane_chg = np.array([lc[prev_index[a]] for a in all_ids[:len(ego_ids)]]
-                            + [0] * len(new))
+        n_old = len(ego_ids)
+        prev_rows = np.array([prev_index[a] for a in ego_ids], dtype=np.int64)
+        applied = np.zeros(len(all_ids))
+        applied[:n_old] = accel[prev_rows]
+        lane_chg = np.zeros(len(all_ids), dtype=np.int64)
+        lane_chg[:n_old] = lc[prev_rows]
         limit = self._speed_limits(sc, ego)
         terms = reward_terms(sc, ego, limit, applied, lane_chg)
-        terms[len(ego_ids):] = 0.0
+        terms[n_old:] = 0.0
         barrier = np.asarray(self.cost_fn(sc), dtype=float)[ego] if len(ego) else np.zeros(0)
-        barrier[len(ego_ids):] = 0.0
+        barrier[n_old:] = 0.0
         collided = np.array([a in hit for a in all_ids], dtype=bool)
         terms[:, 3] = -collided.astype(float)
-        obs = {a: obs_mat[r] for r, a in enumerate(all_ids)}
+        obs = dict(zip(all_ids, obs_mat, strict=True))
         infos = self._infos(sc, ego, terms, collided.astype(float), barrier, collided,
                             ids=all_ids)
+        w = self.weights
+        rew = {a: float(w @ t) for a, t in zip(all_ids, terms, strict=True)}
         term = dict.fromkeys(all_ids, False)
         trunc = dict.fromkeys(all_ids, False)
         for a in self.agents:  # agents whose vehicle is gone: arrived or removed by a collision
@@ -246,13 +254,11 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
             t[3], t[4] = -float(coll), float(not coll)
             obs[a] = self._last_obs[a]
             infos[a] = self._info(t, float(coll), 0.0, -1, coll, not coll, False)
+            rew[a] = float(w @ t)
             term[a], trunc[a] = True, False
         for a in ego_ids:
             if a in hit:
                 term[a] = True
-        rew = {a: float(self.weights @ infos[a]["reward_terms_vec"]) for a in obs}
-        for info in infos.values():
-            info.pop("reward_terms_vec")
         self._last_obs = obs
         self.agents = [a for a in all_ids if not term[a]]
         if self.world.collision_action == "warn":
@@ -334,7 +340,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
     def _info(terms: np.ndarray, c_coll: float, c_bar: float, context: int, collided: bool,
               arrived: bool, overlap: bool) -> dict[str, Any]:
         return {"reward_terms": dict(zip(TERM_NAMES, terms.tolist(), strict=True)),
-                "reward_terms_vec": terms, "cost": c_coll + c_bar, "cost_collision": c_coll,
+                "cost": c_coll + c_bar, "cost_collision": c_coll,
                 "cost_barrier": c_bar, "context": context, "collided": collided,
                 "arrived": arrived, "overlap": overlap}
 
@@ -349,12 +355,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         cols = zip(names, terms.tolist(), np.asarray(c_coll, dtype=float).tolist(),
                    np.asarray(c_bar, dtype=float).tolist(), sc.context[ego].tolist(),
                    np.asarray(collided, dtype=bool).tolist(), over[ego].tolist(), strict=True)
-        out: dict[str, dict[str, Any]] = {}
-        for r, (a, t, cc, cb, ctx, col, ov) in enumerate(cols):
-            info = {"reward_terms": dict(zip(TERM_NAMES, t, strict=True)), "cost": cc + cb,
+        return {a: {"reward_terms": dict(zip(TERM_NAMES, t, strict=True)), "cost": cc + cb,
                     "cost_collision": cc, "cost_barrier": cb, "context": ctx,
                     "collided": col, "arrived": False, "overlap": ov}
-            if ids is not None:
-                info["reward_terms_vec"] = terms[r]
-            out[a] = info
-        return out
+                for a, t, cc, cb, ctx, col, ov in cols}

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from rarl_safe.shield import FIRST_COME, ConflictRelations, LateralRelations, Scene, ShieldConfig
 from scenarios.sumo.junctions import AT_POINT_M
-from scenarios.sumo.lanes import scene_lanes
+from scenarios.sumo.lanes import LaneTable, scene_lanes
 from scenarios.sumo.scene import Scene as BridgeScene
 
 BoolArray = NDArray[np.bool_]
@@ -83,6 +83,7 @@ class SceneAdapter:
         self.conflicts = conflicts
         self.comfort_window_s = float(comfort_window_s)
         self._sides: dict[str, tuple[bool, bool]] = {}  # lane id -> (right open, left open)
+        self._by_code: tuple[LaneTable, BoolArray] | None = None  # the same by lane code
 
     def __call__(self, scene: BridgeScene) -> Scene:
         return Scene(
@@ -127,14 +128,32 @@ class SceneAdapter:
         if ctrl.size == 0:
             return out
         got = scene_lanes(scene)
-        if got is not None:
-            n_lanes = got[0].n_lanes[got[1][ctrl]].tolist()
-        else:  # a scene built by hand: trust the lane index only on the left
-            n_lanes = [int(scene.lane_index[i]) + 2 for i in ctrl.tolist()]
+        if got is not None:  # the world's lane codes: one fancy index per step
+            out[ctrl] = self._code_sides(got[0])[got[1][ctrl]]
+            return out
+        # a scene built by hand: trust the lane index only on the left
+        n_lanes = [int(scene.lane_index[i]) + 2 for i in ctrl.tolist()]
         lanes = scene.lane_ids
         sides = [self._lane_sides(lanes[i], k) for i, k in zip(ctrl.tolist(), n_lanes, strict=True)]
         out[ctrl] = np.array(sides, dtype=bool).reshape(-1, 2)
         return out
+
+    def _code_sides(self, table: LaneTable) -> BoolArray:
+        """(lanes coded so far, 2) :meth:`_lane_sides` of every lane of the world's lane
+        table by its code, extended when the table has grown."""
+        cached = self._by_code
+        if cached is None or cached[0] is not table:
+            cached = (table, np.zeros((0, 2), dtype=bool))
+        have = cached[1]
+        if len(have) < len(table.road):
+            lane_of = {k: lane for lane, k in table.code.items() if k >= len(have)}
+            n_lanes = table.n_lanes.tolist()
+            more = [self._lane_sides(lane_of[k], n_lanes[k])
+                    for k in range(len(have), len(table.road))]
+            have = np.concatenate([have, np.array(more, dtype=bool).reshape(-1, 2)])
+            cached = (table, have)
+        self._by_code = cached
+        return have
 
     def lateral(self, scene: BridgeScene) -> LateralRelations:
         """Target-lane leaders and followers, and the allowed lane changes."""

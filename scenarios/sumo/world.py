@@ -315,10 +315,12 @@ class World:
         n = len(ids)
         index, length, min_gap, controlled = self._static_arrays(ids)
         vals = [subs[v] for v in ids]
-        num = np.array([(s[VAR_SPEED], s[VAR_LANEPOSITION], s[VAR_ACCELERATION]) for s in vals],
-                       dtype=float).reshape(n, 3)
-        speed, pos = num[:, 0], num[:, 1]
-        xy = np.array([s[VAR_POSITION] for s in vals], dtype=float).reshape(n, 2)
+        # one pass over the results, then one contiguous array per column: the observer,
+        # the risk posterior and the shield read these arrays as they are (no copies)
+        num = np.array([(s[VAR_SPEED], s[VAR_LANEPOSITION], s[VAR_ACCELERATION], *s[VAR_POSITION])
+                        for s in vals], dtype=float).reshape(n, 5).T.copy()
+        speed, pos, acc = num[0], num[1], num[2]
+        xy = num[3:5].T.copy()
         lanes = [s[VAR_LANE_ID] for s in vals]
         tab = self.lanes
         lc = tab.codes(lanes)
@@ -348,7 +350,7 @@ class World:
         pairs, gaps, kinds = rows.arrays()
         since_lc, merge, entry = self._lane_history(ctrl, ids, lanes, lc, pos)
         scene = Scene(
-            time_s=self.time_s, ids=ids, speed_mps=speed, accel_mps2=num[:, 2],
+            time_s=self.time_s, ids=ids, speed_mps=speed, accel_mps2=acc,
             lane_ids=lanes, lane_index=lane_index, lane_pos_m=pos,
             length_m=length.copy(), xy_m=xy, controlled=controlled.copy(), pairs=pairs,
             gap_m=gaps, pair_kind=kinds,
