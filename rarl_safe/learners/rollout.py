@@ -147,15 +147,15 @@ class Collector:
         tr = self._transition(agents, batch, out, obs, rew, term, trunc, infos, context,
                               env_steps)
         dt = self.spec.dt_s
-        for r, a in enumerate(agents):
-            self.odometer_m[a] = self.odometer_m.get(a, 0.0) + max(float(batch.obs[r, 0]), 0.0) * dt
-            self.log.add(a, float(rew.get(a, 0.0)), float(tr.costs[r]))
+        speed = batch.obs[:, 0].tolist() if len(agents) else []
+        for a, v, c in zip(agents, speed, tr.costs.tolist(), strict=True):
+            self.odometer_m[a] = self.odometer_m.get(a, 0.0) + max(v, 0.0) * dt
+            self.log.add(a, float(rew.get(a, 0.0)), c)
         self.log.steps += 1
-        self.obs = {**self.obs, **obs}
+        live = set(self.env.agents)
+        self.obs = {a: o for a, o in {**self.obs, **obs}.items() if a in live}
         self.infos = infos
-        for a in [a for a in self.obs if a not in self.env.agents]:
-            self.obs.pop(a)
-        if not self.env.agents:
+        if not live:
             self.running = False
             return tr, self._end()
         return tr, None
