@@ -18,7 +18,7 @@ before and after, atomically to ``--out`` (default
 
 Usage: python benchmarks/train_throughput_ab.py --baseline DIR [--shares-from FILE]
        [--av-share S] [--repeats 2] [--steps 600] [--warmup-s 60] [--methods ...]
-       [--target 3.0] [--out FILE]
+       [--new-first] [--target 3.0] [--out FILE]
 """
 
 from __future__ import annotations
@@ -70,6 +70,8 @@ def main() -> None:
     ap.add_argument("--warmup-s", type=float, default=60.0)
     ap.add_argument("--methods", nargs="*", default=list(METHODS))
     ap.add_argument("--shields", nargs="*", default=["off", "on"], choices=["off", "on"])
+    ap.add_argument("--new-first", action="store_true",
+                    help="start every row with the new build (default: the baseline)")
     ap.add_argument("--target", type=float, default=3.0)
     ap.add_argument("--out", type=Path, default=HERE / "results" / "train_throughput_ab.json")
     a = ap.parse_args()
@@ -85,7 +87,8 @@ def main() -> None:
             share = a.av_share if a.av_share is not None else shares[(method, shield)]
             runs: dict[str, list[dict[str, Any]]] = {"new": [], "baseline": []}
             for rep in range(a.repeats):
-                order = ("baseline", "new") if rep % 2 == 0 else ("new", "baseline")
+                order = ("baseline", "new") if (rep + a.new_first) % 2 == 0 else (
+                    "new", "baseline")
                 for b in order:
                     r = run_row(builds[b], method, shield, share, a.steps, a.warmup_s)
                     r["load_average_1min"] = os.getloadavg()[0]
@@ -105,6 +108,7 @@ def main() -> None:
                          "ratio": ratio, "target_met": ratio >= a.target, "runs": runs})
             print(f"  -> ratio {ratio:.2f} (target {a.target})", flush=True)
     out = {"baseline": base_root.name, "target_ratio": a.target, "repeats": a.repeats,
+           "new_first": a.new_first,
            "steps": a.steps, "warmup_s": a.warmup_s,
            "load_average_before": load_before, "load_average_after": os.getloadavg(),
            "run_wall_s": time.perf_counter() - t0,
