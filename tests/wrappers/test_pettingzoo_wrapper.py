@@ -168,3 +168,29 @@ def test_without_the_risk_column() -> None:
         assert 0.0 <= infos[a]["risk"] <= 1.0  # still computed, and used by the shield
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("action_type", ["continuous", "discrete"])
+def test_array_decode_and_encode_match_the_per_agent_ones(action_type: str) -> None:
+    """The wrapper's one-operation paths give exactly what the per-agent ones give."""
+    env = ShieldedParallelEnv(make("highway-merge-v0", seed=0, action_type=action_type),
+                              shield=True, seed=0)
+    rng = np.random.default_rng(4)
+    accel = np.concatenate([rng.uniform(-7.0, 4.0, 200),
+                            np.nextafter(np.float32(rng.uniform(-6, 3, 50)), np.float32(1))
+                            .astype(float) - 1e-12, [-6.0, 0.0, 3.0]])
+    lane = rng.integers(-1, 2, accel.size)
+    got, got_a = env._encode_all(accel, lane)
+    for i in range(accel.size):
+        want, want_a = env._encode(float(accel[i]), int(lane[i]))
+        assert np.array_equal(np.asarray(got[i]), np.asarray(want))
+        assert np.asarray(got[i]).dtype == np.asarray(want).dtype
+        assert got_a[i] == want_a
+    if action_type == "continuous":
+        acts = {f"a{i}": np.array([x, y]) for i, (x, y) in
+                enumerate(rng.uniform(-8.0, 8.0, (40, 2)))}
+    else:
+        acts = {f"a{i}": np.int64(k) for i, k in enumerate(rng.integers(0, 18, 40))}
+    a_all, lc_all = env._decode_all(acts)
+    for r, (agent, act) in enumerate(acts.items()):
+        assert (a_all[r], lc_all[r]) == env._decode(agent, act)
