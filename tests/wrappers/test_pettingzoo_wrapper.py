@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 import pytest
@@ -186,6 +187,7 @@ def test_array_decode_and_encode_match_the_per_agent_ones(action_type: str) -> N
         assert np.array_equal(np.asarray(got[i]), np.asarray(want))
         assert np.asarray(got[i]).dtype == np.asarray(want).dtype
         assert got_a[i] == want_a
+    acts: dict[str, Any]
     if action_type == "continuous":
         acts = {f"a{i}": np.array([x, y]) for i, (x, y) in
                 enumerate(rng.uniform(-8.0, 8.0, (40, 2)))}
