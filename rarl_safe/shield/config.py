@@ -110,6 +110,76 @@ class RiskSchedule:
         return self._interp(self.decay_rate, np.asarray(risk, dtype=float))
 
 
+# --- Sensing bounds (issue 22, docs/shield_delay.md): delay and measurement error -------------
+#: 3GPP TS 22.186 (V16.2.0) section 5.2, Table 5.2-1, [R.5.2-004] (cooperative driving for
+#: vehicle platooning, lowest degree of automation): 30 messages per second, maximum
+#: end-to-end latency 25 ms. The newest message is at most one period plus the latency old.
+V2V_LATENCY_S, V2V_MESSAGES_PER_S = 0.025, 30.0
+#: 3GPP TR 22.837 (integrated sensing and communication), use case 5.28: typical automotive
+#: long-range radar KPIs (range accuracy +-10 to +-40 cm, velocity accuracy +-0.03 to
+#: +-0.12 m/s) and Table 5.28.6-1 (ADAS long-range radar: max sensing service latency 50 ms,
+#: refreshing rate <= 0.2 s). The defaults take the worst end of each range.
+RADAR_LATENCY_S, RADAR_REFRESH_S = 0.05, 0.2
+RADAR_RANGE_ERROR_M, RADAR_SPEED_ERROR_MPS = 0.4, 0.12
+#: Largest delay and errors accepted [s, m, m/s]: the compensator keeps ceil(delay / dt) steps
+#: of command history, and beyond these the worst case it assumes leaves no usable gap.
+MAX_SENSING_DELAY_S, MAX_GAP_ERROR_M, MAX_SPEED_ERROR_MPS = 2.0, 5.0, 5.0
+
+
+@dataclass(frozen=True)
+class SensingBounds:
+    """What the shield may assume about the age and accuracy of what it sees.
+
+    A controlled vehicle's own state and a controlled leader's reach the shield over V2V, a
+    human vehicle's through the ego's radar; every reading is at most the delay old and off by
+    at most the error. The plain :meth:`Shield.filter` on an exact scene is within any bounds;
+    :class:`rarl_safe.shield.delay.DelayCompensator` makes the shield sound under them.
+    """
+
+    max_delay_s: float = V2V_LATENCY_S + 1.0 / V2V_MESSAGES_PER_S
+    """Largest age of a controlled vehicle's state (its own speed, a controlled leader's gap
+    and speed) when the shield uses it [s]: V2V latency plus one message period (default
+    0.025 + 1/30 s, 3GPP TS 22.186 Table 5.2-1)."""
+    human_max_delay_s: float = RADAR_LATENCY_S + RADAR_REFRESH_S
+    """Largest age of a human leader's or an obstacle's gap and speed [s]: radar latency plus
+    one refresh period (default 0.05 + 0.2 s, 3GPP TR 22.837 Table 5.28.6-1)."""
+    gap_error_m: float = RADAR_RANGE_ERROR_M
+    """Largest error of a measured gap [m] (default 0.4 m: long-range radar range accuracy,
+    3GPP TR 22.837)."""
+    speed_error_mps: float = RADAR_SPEED_ERROR_MPS
+    """Largest error of a measured speed, own or other [m/s] (default 0.12 m/s: radar
+    velocity accuracy, 3GPP TR 22.837)."""
+    compensate: bool = True
+    """Account for the bounds (docs/shield_delay.md). ``False`` takes every reading as exact
+    and current: the unsound shield ``rarl-safe verify`` refutes, kept to show the bounds
+    matter."""
+
+    def __post_init__(self) -> None:
+        limits = (
+            ("max_delay_s", MAX_SENSING_DELAY_S, "s"),
+            ("human_max_delay_s", MAX_SENSING_DELAY_S, "s"),
+            ("gap_error_m", MAX_GAP_ERROR_M, "m"),
+            ("speed_error_mps", MAX_SPEED_ERROR_MPS, "m/s"),
+        )
+        for name, high, unit in limits:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"SensingBounds.{name} must be a number [{unit}], got {value!r}")
+            if not (math.isfinite(value) and 0.0 <= value <= high):
+                raise ValueError(
+                    f"SensingBounds.{name} = {value!r} {unit} is outside [0, {high}]: a bound "
+                    "is non-negative, and beyond the limit the compensator's worst case "
+                    "leaves no usable gap (docs/shield_delay.md)"
+                )
+        if not isinstance(self.compensate, bool):
+            raise ValueError(f"SensingBounds.compensate must be a bool, got {self.compensate!r}")
+
+    def delay_steps(self, dt_s: float, human: bool) -> int:
+        """The largest age in whole control steps (readings are taken at step boundaries)."""
+        delay = self.human_max_delay_s if human else self.max_delay_s
+        return int(math.ceil(delay / dt_s - 1e-9))
+
+
 @dataclass(frozen=True)
 class ShieldConfig:
     """Everything the longitudinal shield assumes about the vehicles and the road."""
@@ -151,6 +221,9 @@ class ShieldConfig:
     """Duration of a lane change [s]: an admitted change must keep its barriers over it."""
     risk: RiskSchedule = field(default_factory=RiskSchedule)
     """The risk schedule of the margins."""
+    sensing: SensingBounds = field(default_factory=SensingBounds)
+    """Bounds on the delay and error of what the shield sees (docs/shield_delay.md); used by
+    the delay compensator and proved by ``rarl-safe verify``."""
 
     def __post_init__(self) -> None:
         for name in (
