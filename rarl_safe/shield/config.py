@@ -177,7 +177,7 @@ class SensingBounds:
     def delay_steps(self, dt_s: float, human: bool) -> int:
         """The largest age in whole control steps (readings are taken at step boundaries)."""
         delay = self.human_max_delay_s if human else self.max_delay_s
-        return int(math.ceil(delay / dt_s - 1e-9))
+        return math.ceil(delay / dt_s - 1e-9)
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,8 @@ def worst_travel_m(speed_mps: ArrayLike, horizon_s: ArrayLike, brake_mps2: float
     at zero), the least any action ``>= -brake`` covers."""
     u = np.asarray(speed_mps, dtype=float)
     t = np.asarray(horizon_s, dtype=float)
-    return np.where(u >= brake_mps2 * t, u * t - 0.5 * brake_mps2 * t * t, u * u / (2.0 * brake_mps2))
+    stops = u < brake_mps2 * t
+    return np.where(stops, u * u / (2.0 * brake_mps2), u * t - 0.5 * brake_mps2 * t * t)
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,8 @@ class SensedScene:
             ("leader_speed_mps", self.leader_speed_mps, m),
         ):
             if np.shape(arr) != (size,):
-                raise ValueError(f"SensedScene.{name} must have shape ({size},), got {np.shape(arr)}")
+                raise ValueError(
+                    f"SensedScene.{name} must have shape ({size},), got {np.shape(arr)}")
         for name, arr in (("speed_age_steps", self.speed_age_steps),
                           ("gap_age_steps", self.gap_age_steps)):
             if arr.size and int(np.min(arr)) < 0:
@@ -165,8 +167,8 @@ class DelayCompensator:
         f, lead, age = follower[keep], leader[keep], sensed.gap_age_steps[keep]
         horizon = age * cfg.dt_s
         is_vehicle = lead >= 0
-        u_lo = np.where(is_vehicle,
-                        np.maximum(sensed.leader_speed_mps[keep] - bounds.speed_error_mps, 0.0), 0.0)
+        u_read = sensed.leader_speed_mps[keep]
+        u_lo = np.where(is_vehicle, np.maximum(u_read - bounds.speed_error_mps, 0.0), 0.0)
         travel = np.array([self._travel_upper(names[i], int(j), float(upper[i]))
                            for i, j in zip(f.tolist(), age.tolist(), strict=True)])
         gap = (obs.gap_m[keep] - bounds.gap_error_m

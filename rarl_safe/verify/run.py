@@ -13,6 +13,7 @@ from rarl_safe._config import config_to_dict
 from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.verify.engine import PROVED, Lemma, LemmaResult, resolve_requirements, run_lemma
 from rarl_safe.verify.lemmas import longitudinal_lemmas
+from rarl_safe.verify.lemmas_delay import delay_lemmas
 from rarl_safe.verify.lemmas_manoeuvre import (
     collision_lemmas,
     comfort_lemmas,
@@ -41,6 +42,10 @@ ASSUMPTIONS = (
     "Numbers: every configuration float is taken at its shortest decimal value as an exact "
     "rational; floating-point rounding of the shield's numpy code, its check tolerance "
     "check_tol_mps2 and the solver path (qp_margin_mps2, repair) are not modelled.",
+    "Sensing (delay lemmas): every reading is at most the larger delay of SensingBounds old "
+    "(in whole steps) and off by at most its gap and speed errors; the ego's past commands were "
+    "executed exactly; delay_invariance takes one step of age (the reachability and monotone "
+    "lemmas extend it to any age by induction over the steps).",
     "Lane change, human target-lane follower: it reacts within tau(r) of the ego's risk and "
     "then brakes at b_c(r); the ego brakes no harder than b_c(r) during the manoeuvre.",
 )
@@ -97,6 +102,7 @@ def build_lemmas(cfg: ShieldConfig) -> tuple[SymbolicShield, list[Lemma]]:
         *lane_change_lemmas(sym),
         *comfort_lemmas(sym),
         *conflict_lemmas(sym),
+        *delay_lemmas(sym),
     ]
     # The cheap, basic lemmas first, so that stopping at the first failure stops early.
     lemmas.sort(key=lambda lem: lem.name not in _FIRST)
@@ -116,6 +122,11 @@ def parameter_box(cfg: ShieldConfig) -> dict[str, Any]:
         "follower_brake_mps2": cfg.brake_mps2,
         "leader_brake_mps2": cfg.leader_brake,
         "dt_s": cfg.dt_s,
+        "reading_age_s": [0.0, max(cfg.sensing.delay_steps(cfg.dt_s, True),
+                                   cfg.sensing.delay_steps(cfg.dt_s, False)) * cfg.dt_s],
+        "gap_error_m": [-cfg.sensing.gap_error_m, cfg.sensing.gap_error_m],
+        "speed_error_mps": [-cfg.sensing.speed_error_mps, cfg.sensing.speed_error_mps],
+        "compensate": cfg.sensing.compensate,
     }
 
 

@@ -14,7 +14,7 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from rarl_safe.shield.config import RiskSchedule, ShieldConfig
+from rarl_safe.shield.config import RiskSchedule, SensingBounds, ShieldConfig
 
 
 def _unvalidated(cls: type, values: Mapping[str, Any]) -> Any:
@@ -47,10 +47,14 @@ def unchecked_risk_schedule(**values: Any) -> RiskSchedule:
 def unchecked_config(**values: Any) -> ShieldConfig:
     """A ``ShieldConfig`` with these fields, validators NOT run (verification only).
 
-    ``risk`` may be a ``RiskSchedule`` or a mapping of its fields (built unchecked too).
+    ``risk`` may be a ``RiskSchedule`` or a mapping of its fields (built unchecked too), and
+    ``sensing`` a ``SensingBounds`` or a mapping of its fields.
     """
     risk = values.get("risk")
     if isinstance(risk, Mapping):
         values = {**values, "risk": unchecked_risk_schedule(**risk)}
+    sensing = values.get("sensing")
+    if isinstance(sensing, Mapping):  # sensing bounds, unchecked too
+        values = {**values, "sensing": _unvalidated(SensingBounds, sensing)}
     config: ShieldConfig = _unvalidated(ShieldConfig, values)
     return config
