@@ -8,6 +8,9 @@ scene that is never better than the truth, and the unchanged rows are built on i
 - **ego** (a controlled follower): an upper bound ``v_up`` of its speed now, from its own
   reading plus the speed error, predicted over the reading's age through its own past
   commands (it knows them; ``step_exact`` is monotone in the speed);
+- **ages**: each reading's age (its time stamp) is used as given up to the configured
+  bound for its kind (controlled: ``max_delay_s``, human or obstacle: ``human_max_delay_s``);
+  an older reading is taken as the bound old, so beyond the bounds nothing is guaranteed;
 - **leader**: a virtual human leader that brakes at ``B_L`` from the lower end of the
   measured state (gap less the gap error, speed less the speed error) over the reading's age;
   every real leader action ``>= -B_L`` stays ahead of it at every later time, in position and
@@ -156,15 +159,20 @@ class DelayCompensator:
         assert names is not None  # checked by SensedScene
         n = obs.n_vehicles
         ctrl = obs.controlled
+        # Ages are trusted up to the bounds only: an older reading is taken as the bound old
+        # (the guarantee assumes the bounds; beyond them it is void, as the benchmark shows).
+        k_c, k_h = bounds.delay_steps(cfg.dt_s, False), bounds.delay_steps(cfg.dt_s, True)
         upper = obs.speed_mps + bounds.speed_error_mps
         self._pending = {}
         for i in np.flatnonzero(ctrl).tolist():
             upper[i] = self._speed_upper(names[i], float(obs.speed_mps[i]),
-                                         int(sensed.speed_age_steps[i]))
+                                         min(int(sensed.speed_age_steps[i]), k_c))
             self._pending[names[i]] = float(upper[i])
         follower, leader = obs.pairs[:, 0], obs.pairs[:, 1]
         keep = np.flatnonzero(ctrl[follower])
-        f, lead, age = follower[keep], leader[keep], sensed.gap_age_steps[keep]
+        f, lead = follower[keep], leader[keep]
+        lead_ctrl = np.concatenate([ctrl, [False]])[lead]  # index -1 (obstacle) reads False
+        age = np.minimum(sensed.gap_age_steps[keep], np.where(lead_ctrl, k_c, k_h))
         horizon = age * cfg.dt_s
         is_vehicle = lead >= 0
         u_read = sensed.leader_speed_mps[keep]
