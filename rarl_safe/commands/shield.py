@@ -38,9 +38,44 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         "'unshielded'")
     p.add_argument("--av-share", type=float, default=0.3,
                    help="share of the vehicles that the controller drives")
+    sense = p.add_argument_group("sensing (docs/shield_delay.md): delayed, noisy readings")
+    sense.add_argument("--sensing-delay-s", type=float, default=0.0,
+                       help="true age of own speeds and controlled leaders' readings (V2V)")
+    sense.add_argument("--sensing-human-delay-s", type=float, default=0.0,
+                       help="true age of human leaders' and obstacles' readings (radar)")
+    sense.add_argument("--sensing-gap-error-m", type=float, default=0.0,
+                       help="largest error of a gap reading (uniform)")
+    sense.add_argument("--sensing-speed-error-mps", type=float, default=0.0,
+                       help="largest error of a speed reading (uniform)")
+    sense.add_argument("--sensing-accel-error-mps2", type=float, default=0.0,
+                       help="largest error of an acceleration the policy reads")
+    sense.add_argument("--sensing-at-bounds", action="store_true",
+                       help="set the four delays and errors above to the shield's default "
+                            "sensing bounds (SensingBounds)")
+    sense.add_argument("--ignore-sensing", action="store_true",
+                       help="the shield takes the readings as exact and current "
+                            "(SensingBounds.compensate=False; unsound, for comparison)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/shield/SCENARIO__DEMAND__CONTROLLER__sSEED)")
     p.set_defaults(handler=run)
+
+
+def _sensing(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The run's SensingNoise and the shield's SensingBounds (None: the default) from the
+    options."""
+    from rarl_safe.shield.config import SensingBounds
+    from rarl_safe.shielded_sumo.sensing import SensingNoise
+
+    default = SensingBounds()
+    if args.sensing_at_bounds:
+        noise = SensingNoise(default.max_delay_s, default.human_max_delay_s, default.gap_error_m,
+                             default.speed_error_mps, args.sensing_accel_error_mps2)
+    else:
+        noise = SensingNoise(args.sensing_delay_s, args.sensing_human_delay_s,
+                             args.sensing_gap_error_m, args.sensing_speed_error_mps,
+                             args.sensing_accel_error_mps2)
+    bounds = SensingBounds(compensate=False) if args.ignore_sensing else None
+    return noise, bounds
 
 
 def _default_out(args: argparse.Namespace) -> Path:
@@ -56,9 +91,10 @@ def run(args: argparse.Namespace) -> int:
     from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield, table, write_outputs
 
     try:
+        noise, bounds = _sensing(args)
         cfg = ShieldRunConfig(scenario=args.scenario, controller=args.controller,
                               demand=args.demand, steps=args.steps, seed=args.seed,
-                              av_share=args.av_share)
+                              av_share=args.av_share, sensing=noise, shield_sensing=bounds)
         # resolve the controller before SUMO starts: a bad name fails at once
         make_controller(args.controller, ShieldConfig())
     except (ControllerError, ValueError) as err:

@@ -24,7 +24,9 @@ from numpy.typing import NDArray
 from rarl_safe.risk import RiskEstimator, RiskParams, load_default_params
 from rarl_safe.shield import Scene, Shield, ShieldConfig, ShieldResult
 from rarl_safe.shield import barrier as _barrier
+from rarl_safe.shield.delay import DelayCompensator
 from rarl_safe.shielded_sumo.adapter import SceneAdapter
+from rarl_safe.shielded_sumo.sensing import SensingModel
 from scenarios.sumo.scene import Scene as BridgeScene
 
 FloatArray = NDArray[np.float64]
@@ -47,7 +49,8 @@ class SumoSafetyFilter:
     """
 
     def __init__(self, config: ShieldConfig, net_file: object, rng: np.random.Generator,
-                 *, shield: bool = True, conflicts: bool = True) -> None:
+                 *, shield: bool = True, conflicts: bool = True,
+                 sensing: SensingModel | None = None) -> None:
         self.config = config
         self.adapter = SceneAdapter(str(net_file) if net_file is not None else None,
                                     conflicts=conflicts)
@@ -56,6 +59,10 @@ class SumoSafetyFilter:
         self.estimator = RiskEstimator(default_risk_params(), rng, shield_cfg=config)
         self._risk_scene: BridgeScene | None = None
         self._risk: FloatArray = np.zeros(0)
+        # Delayed, noisy readings (docs/shield_delay.md): the shield sees them through the
+        # delay compensator of its config's sensing bounds.
+        self.sensing = sensing
+        self.compensator = DelayCompensator(config)
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
         """Forget every vehicle's posterior (a new episode: SUMO reuses vehicle ids)."""
@@ -63,6 +70,9 @@ class SumoSafetyFilter:
             self._rng = rng
         self.estimator = RiskEstimator(default_risk_params(), self._rng, shield_cfg=self.config)
         self._risk_scene, self._risk = None, np.zeros(0)
+        self.compensator.reset()
+        if self.sensing is not None:
+            self.sensing.reset()
 
     def update_risk(self, scene: BridgeScene) -> FloatArray:
         """(N,) posterior risk in [0, 1] of every vehicle of ``scene`` (call once per step)."""
@@ -91,6 +101,11 @@ class SumoSafetyFilter:
         if self.shield is None:
             cfg = self.config
             return np.clip(accel, cfg.accel_min_mps2, cfg.accel_max_mps2), lc, None, shield_scene
+        if self.sensing is not None:
+            safe, safe_lc, out = self.compensator.filter(
+                self.shield, self.sensing.sense(shield_scene), accel_mps2=accel,
+                risk=self.risk_for(scene), lane_change=lc)
+            return safe, safe_lc, out, shield_scene
         out = self.shield.filter(shield_scene, accel_mps2=accel, risk=self.risk_for(scene),
                                  lane_change=lc)
         return out.accel_mps2, out.lane_change, out, shield_scene

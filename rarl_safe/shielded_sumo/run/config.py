@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from rarl_safe._config import config_from_dict
+from rarl_safe.shield.config import SensingBounds
+from rarl_safe.shielded_sumo.sensing import SensingNoise
 from scenarios import DEMAND_LEVELS, list_scenarios
 
 
@@ -33,6 +35,12 @@ class ShieldRunConfig:
     """Share of the demand's vehicles that are controlled."""
     conflicts: bool = True
     """Give the shield the junction conflict relations (intersections, roundabouts, merges)."""
+    sensing: SensingNoise = field(default_factory=SensingNoise)
+    """True delay and error of what the shield and the policy read (docs/shield_delay.md);
+    default none. Any delay or error routes the shield through its delay compensator."""
+    shield_sensing: SensingBounds | None = None
+    """The shield's sensing bounds (``None``: the defaults of ``ShieldConfig``); set it to
+    route the shield through the delay compensator even without delay or error."""
 
     def __post_init__(self) -> None:
         if self.scenario not in list_scenarios():

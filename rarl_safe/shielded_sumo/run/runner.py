@@ -23,6 +23,7 @@ time per step of the shield and of the risk update (milliseconds).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -39,6 +40,7 @@ from rarl_safe.shielded_sumo.closed_loop import (
 )
 from rarl_safe.shielded_sumo.run.config import ShieldRunConfig
 from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
+from rarl_safe.shielded_sumo.sensing import SensingModel
 from scenarios.sumo.world import World
 
 STEP_COLUMNS: tuple[str, ...] = (
@@ -61,17 +63,22 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
     """Run ``cfg``; return the metrics (module docstring), ``step_rows`` (one list per step,
     :data:`STEP_COLUMNS`) and the at-fault collision verdicts. ``progress(k)`` is called
     after every ``k`` steps run."""
-    seeds = np.random.SeedSequence(cfg.seed).spawn(3)
-    world_rng, ctrl_rng, risk_rng = (np.random.default_rng(s) for s in seeds)
+    seeds = np.random.SeedSequence(cfg.seed).spawn(4)  # the first three as before
+    world_rng, ctrl_rng, risk_rng, sense_rng = (np.random.default_rng(s) for s in seeds)
     start = time.perf_counter()
     with World(cfg.scenario, world_rng, demand=cfg.demand, av_share=cfg.av_share,
                duration_s=cfg.steps * 0.1 + 60.0, collision_action="remove",
                junction_lookahead_m=80.0) as world:
         shield_cfg = shield_config_for(world)
+        sensing = None
+        if cfg.sensing.active or cfg.shield_sensing is not None:  # docs/shield_delay.md
+            if cfg.shield_sensing is not None:
+                shield_cfg = dataclasses.replace(shield_cfg, sensing=cfg.shield_sensing)
+            sensing = SensingModel(cfg.sensing, shield_cfg.dt_s, sense_rng)
         ctrl = controller if controller is not None else make_controller(cfg.controller,
                                                                          shield_cfg)
         filt = SumoSafetyFilter(shield_cfg, world.spec.net_file, risk_rng,
-                                shield=cfg.shielded, conflicts=cfg.conflicts)
+                                shield=cfg.shielded, conflicts=cfg.conflicts, sensing=sensing)
         judge = FaultJudge(cut_in_window_s=shield_cfg.lane_change_duration_s)
         sc = world.start()
         ctrl.reset(world, ctrl_rng)
@@ -85,7 +92,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         delta_sum = speed_sum = 0.0
         seen = at_fault = 0
         for step in range(cfg.steps):
-            accel, lc = check_proposal(ctrl.name, sc, ctrl(sc))
+            view = sensing.policy_view(sc) if sensing is not None else sc
+            accel, lc = check_proposal(ctrl.name, sc, ctrl(view))
             accel = np.clip(accel, lo, hi)
             lc = np.where(road_allows(filt.adapter.allowed(sc), lc), lc, 0)
             ctrl_mask = sc.controlled
