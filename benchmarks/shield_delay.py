@@ -4,10 +4,10 @@ of ``rarl-safe shield`` under four sensing conditions, same seed:
 - ``exact``: the plain shield on exact, current readings (the baseline);
 - ``bounds``: readings delayed and perturbed at the shield's default sensing bounds
   (``SensingBounds()``), through the delay compensator; the guarantee covers this case;
-- ``beyond``: the true delays and errors ``--beyond`` times the bounds (the compensator still
-  assumes the bounds);
-- ``ignored``: readings at the bounds, the shield taking them as exact
-  (``SensingBounds(compensate=False)``).
+- ``beyond`` and ``far``: the true delays and errors ``--beyond`` (default 4) and ``--far``
+  (default 16) times the bounds (the compensator still assumes the bounds);
+- ``ignored`` and ``ignored_far``: readings at the bounds and at ``--far`` times them, the
+  shield taking them as exact (``SensingBounds(compensate=False)``).
 
 Reports at-fault collisions, all collisions and throughput per run, the throughput cost of the
 margins (``bounds`` over ``exact``), and writes benchmarks/results/shield_delay.json atomically
@@ -31,26 +31,29 @@ from rarl_safe.shielded_sumo.run.report import clean, public, write_atomic
 from rarl_safe.shielded_sumo.sensing import SensingNoise
 from scenarios import DEMAND_LEVELS, list_scenarios
 
-CONDITIONS = ("exact", "bounds", "beyond", "ignored")
+CONDITIONS = ("exact", "bounds", "beyond", "far", "ignored", "ignored_far")
 KEEP = ("collisions_total", "collisions_controlled_involved", "collisions_at_fault",
         "throughput_veh_per_h", "mean_speed_mps", "intervention_rate", "fallback_steps",
         "lane_changes_refused", "lane_changes_proposed", "simulated_s", "wall_s")
 
 
-def noise_for(condition: str, beyond: float) -> tuple[SensingNoise, SensingBounds | None]:
-    """The true delays/errors and the shield's bounds of a condition."""
+def scaled(factor: float) -> SensingNoise:
+    """True delays and errors ``factor`` times the default sensing bounds."""
     b = SensingBounds()
-    at = SensingNoise(b.max_delay_s, b.human_max_delay_s, b.gap_error_m, b.speed_error_mps)
-    if condition == "exact":
-        return SensingNoise(), None
-    if condition == "bounds":
-        return at, None
-    if condition == "beyond":
-        return SensingNoise(b.max_delay_s * beyond, b.human_max_delay_s * beyond,
-                            b.gap_error_m * beyond, b.speed_error_mps * beyond), None
-    if condition == "ignored":
-        return at, SensingBounds(compensate=False)
-    raise ValueError(f"unknown condition {condition!r}; choose from {CONDITIONS}")
+    return SensingNoise(b.max_delay_s * factor, b.human_max_delay_s * factor,
+                        b.gap_error_m * factor, b.speed_error_mps * factor)
+
+
+def noise_for(condition: str, beyond: float, far: float
+              ) -> tuple[SensingNoise, SensingBounds | None]:
+    """The true delays/errors and the shield's bounds (None: the default) of a condition."""
+    naive = SensingBounds(compensate=False)
+    table_ = {"exact": (SensingNoise(), None), "bounds": (scaled(1.0), None),
+              "beyond": (scaled(beyond), None), "far": (scaled(far), None),
+              "ignored": (scaled(1.0), naive), "ignored_far": (scaled(far), naive)}
+    if condition not in table_:
+        raise ValueError(f"unknown condition {condition!r}; choose from {CONDITIONS}")
+    return table_[condition]
 
 
 def _key(row: dict[str, Any]) -> tuple[str, str, str, str]:
@@ -61,9 +64,9 @@ def table(rows: list[dict[str, Any]]) -> str:
     """Markdown: one line per (scenario, demand, controller) with every condition run."""
     by = {_key(r): r for r in rows}
     combos = sorted({k[:3] for k in by})
-    lines = ["| scenario | demand | controller | at fault: exact / bounds / beyond / ignored | "
-             "collisions: exact / bounds / beyond / ignored | throughput exact [veh/h] | "
-             "bounds / exact |", "|---|---|---|---|---|---|---|"]
+    names = " / ".join(CONDITIONS)
+    lines = [f"| scenario | demand | controller | at fault: {names} | collisions: {names} | "
+             "throughput exact [veh/h] | bounds / exact |", "|---|---|---|---|---|---|---|"]
     for combo in combos:
         got = [by.get((*combo, c)) for c in CONDITIONS]
         fault = " / ".join("-" if r is None else str(r["collisions_at_fault"]) for r in got)
@@ -82,6 +85,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--beyond", type=float, default=4.0,
                         help="true delays and errors of the 'beyond' condition / the bounds")
+    parser.add_argument("--far", type=float, default=16.0,
+                        help="true delays and errors of 'far' and 'ignored_far' / the bounds")
     parser.add_argument("--scenarios", nargs="+", default=list_scenarios())
     parser.add_argument("--demands", nargs="+", default=list(DEMAND_LEVELS))
     parser.add_argument("--controllers", nargs="+", default=list(BUILTIN))
@@ -98,6 +103,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     def doc() -> dict[str, Any]:
         return clean({"steps": args.steps, "seed": args.seed, "beyond": args.beyond,
+                      "far": args.far,
                       "step_s": 0.1, "bounds": vars(SensingBounds()), "conditions": CONDITIONS,
                       "runs": rows,
                       "at_fault_at_bounds": sum(r["collisions_at_fault"] for r in rows
@@ -110,7 +116,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                     key = (scenario, demand, controller, condition)
                     if key in done:
                         continue
-                    noise, bounds = noise_for(condition, args.beyond)
+                    noise, bounds = noise_for(condition, args.beyond, args.far)
                     cfg = ShieldRunConfig(scenario=scenario, controller=controller,
                                           demand=demand, steps=args.steps, seed=args.seed,
                                           sensing=noise, shield_sensing=bounds)
