@@ -24,8 +24,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rarl_safe.controllers import BUILTIN
+from rarl_safe.shield import Scene, ShieldConfig
+from rarl_safe.shield.barrier import barrier_m, required_gap_m
 from rarl_safe.shield.config import SensingBounds
+from rarl_safe.shield.delay import DelayCompensator, SensedScene
 from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 from rarl_safe.shielded_sumo.run.report import clean, public, write_atomic
 from rarl_safe.shielded_sumo.sensing import SensingNoise
@@ -54,6 +59,44 @@ def noise_for(condition: str, beyond: float, far: float
     if condition not in table_:
         raise ValueError(f"unknown condition {condition!r}; choose from {CONDITIONS}")
     return table_[condition]
+
+
+def margin_cost(speeds: tuple[float, ...] = (5.0, 15.0, 30.0)) -> list[dict[str, Any]]:
+    """The extra gap the compensator needs at the default bounds, by bisection on the real
+    gap: follower and human leader at the same constant speed, every reading at its bound's
+    age and off by its error in the worst direction (gap and leader speed low, own speed
+    high). Computed with the compensator itself."""
+    cfg = ShieldConfig()
+    b = cfg.sensing
+    k_c, k_h = b.delay_steps(cfg.dt_s, False), b.delay_steps(cfg.dt_s, True)
+    ids = ("ego", "leader")
+    rows = []
+    for speed in speeds:
+        for risk in (0.0, 1.0):
+            def virtual_barrier(gap: float, v: float = speed, r: float = risk) -> float:
+                comp = DelayCompensator(cfg)
+                own, lead, read = v + b.speed_error_mps, v - b.speed_error_mps, gap - b.gap_error_m
+
+                def sensed(age_c: int, age_h: int) -> SensedScene:
+                    scene = Scene([own, lead], [True, False], [[0, 1]], [read], ids)
+                    return SensedScene(scene, np.array([age_c, age_h]), np.array([age_h]),
+                                       np.array([lead]))
+
+                for _ in range(max(k_c, k_h)):  # steady state: the history holds a = 0
+                    comp.virtual_scene(sensed(0, 0))
+                    comp.record(ids, np.array([True, False]), np.zeros(2))
+                out = comp.virtual_scene(sensed(k_c, k_h)).scene
+                return float(barrier_m(out.gap_m[0], out.speed_mps[0], out.speed_mps[2], r,
+                                       cfg)) if out.gap_m[0] > 0.0 else -1.0
+
+            exact = float(required_gap_m(speed, speed, risk, cfg))
+            lo, hi = exact, exact + 100.0
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if virtual_barrier(mid) >= 0.0 else (mid, hi)
+            rows.append({"speed_mps": speed, "risk": risk, "exact_gap_m": exact,
+                         "compensated_gap_m": hi, "extra_m": hi - exact})
+    return rows
 
 
 def _key(row: dict[str, Any]) -> tuple[str, str, str, str]:
@@ -92,9 +135,21 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--controllers", nargs="+", default=list(BUILTIN))
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=CONDITIONS)
     parser.add_argument("--resume", action="store_true", help="keep the runs already in --out")
+    parser.add_argument("--margins", type=Path, default=None,
+                        help="only compute the margin cost table and write it here")
     parser.add_argument("--out", type=Path,
                         default=Path(__file__).parent / "results" / "shield_delay.json")
     args = parser.parse_args(argv)
+    if args.margins is not None:
+        margin_rows = margin_cost()
+        margins = {"bounds": vars(SensingBounds()), "rows": margin_rows}
+        write_atomic(args.margins, json.dumps(clean(margins), indent=1) + "\n")
+        print("| speed [m/s] | risk | exact gap [m] | compensated gap [m] | extra [m] |")
+        print("|---|---|---|---|---|")
+        for r in margin_rows:
+            print(f"| {r['speed_mps']:.0f} | {r['risk']:.0f} | {r['exact_gap_m']:.2f} | "
+                  f"{r['compensated_gap_m']:.2f} | {r['extra_m']:.2f} |")
+        return margins
     rows: list[dict[str, Any]] = []
     if args.resume and args.out.exists():
         rows = json.loads(args.out.read_text())["runs"]
