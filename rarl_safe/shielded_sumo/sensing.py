@@ -89,6 +89,11 @@ class SensingModel:
         self._past: deque[tuple[dict[str, int], FloatArray, _Rows]] = deque(
             maxlen=max(self.k_c, self.k_h) + 1)
 
+    @property
+    def snapshots(self) -> int:
+        """How many past scenes are kept now (at most the larger delay in steps + 1)."""
+        return len(self._past)
+
     def reset(self, rng: np.random.Generator | None = None) -> None:
         """Forget the kept snapshots (a new episode)."""
         if rng is not None:

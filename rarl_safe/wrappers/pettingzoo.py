@@ -41,11 +41,13 @@ from pettingzoo import ParallelEnv
 from rarl_safe.shield import ShieldConfig
 from rarl_safe.shielded_sumo.closed_loop import shield_config_for
 from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
+from rarl_safe.shielded_sumo.sensing import SensingModel, SensingNoise
 from scenarios.env import LANE_CHANGE_THRESHOLD, ScenarioEnv
 from scenarios.sumo.scene import Scene as BridgeScene
 
 #: Stream of the wrapper's generator, kept apart from the env's (same user seed).
 RISK_STREAM = 0x52534B
+SENSING_STREAM = 0x53454E  # the sensing model's errors (docs/shield_delay.md)
 
 
 class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
@@ -56,6 +58,8 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
     acceleration interval. ``risk``: append the risk column to observations.
     ``intervention_cost`` >= 0: cost per m/s² of intervention. ``seed``: seeds the particle
     filter until ``reset(seed=...)`` reseeds it (with a stream derived from that seed).
+    ``sensing``: true delays and errors of what the shield reads (docs/shield_delay.md); the
+    shield then reads through the delay compensator of ``shield_config.sensing``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "name": "rarl_safe_shielded",
@@ -63,7 +67,8 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
 
     def __init__(self, env: ScenarioEnv, *, shield: bool = True,
                  shield_config: ShieldConfig | None = None, risk: bool = True,
-                 intervention_cost: float = 0.0, seed: int | None = None) -> None:
+                 intervention_cost: float = 0.0, seed: int | None = None,
+                 sensing: SensingNoise | None = None) -> None:
         if not isinstance(env, ScenarioEnv):
             raise TypeError(f"ShieldedParallelEnv wraps a scenarios ScenarioEnv, got "
                             f"{type(env).__name__}")
@@ -77,8 +82,12 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
         self.shield_config = shield_config if shield_config is not None else shield_config_for(
             env.world, accel_min_mps2=env.accel_min_mps2, accel_max_mps2=env.accel_max_mps2)
         self._rng = np.random.default_rng([RISK_STREAM, seed] if seed is not None else None)
+        # sensing: the shield reads delayed, perturbed readings through its delay compensator
+        model = None if sensing is None else SensingModel(
+            sensing, self.shield_config.dt_s,
+            np.random.default_rng([SENSING_STREAM, seed] if seed is not None else None))
         self.filter = SumoSafetyFilter(self.shield_config, env.spec.net_file, self._rng,
-                                       shield=shield)
+                                       shield=shield, sensing=model)
         inner = env.observation_space("")
         assert isinstance(inner, spaces.Box)
         if risk:
@@ -120,6 +129,8 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
               ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         if seed is not None:
             self._rng = np.random.default_rng([RISK_STREAM, seed])
+            if self.filter.sensing is not None:
+                self.filter.sensing.reset(np.random.default_rng([SENSING_STREAM, seed]))
         self.filter.reset(self._rng)
         self._risk = {}
         obs, infos = self.env.reset(seed=seed, options=options)

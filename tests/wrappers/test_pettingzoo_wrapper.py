@@ -168,3 +168,24 @@ def test_without_the_risk_column() -> None:
         assert 0.0 <= infos[a]["risk"] <= 1.0  # still computed, and used by the shield
     finally:
         env.close()
+
+
+def test_delayed_noisy_readings_through_the_compensator() -> None:
+    from rarl_safe.shield.config import SensingBounds
+    from rarl_safe.shielded_sumo.sensing import SensingNoise
+
+    b = SensingBounds()
+    noise = SensingNoise(b.max_delay_s, b.human_max_delay_s, b.gap_error_m, b.speed_error_mps)
+    env = ShieldedParallelEnv(make("intersection-v0", demand="medium", seed=3, av_share=0.5,
+                                   episode_s=20.0), seed=3, sensing=noise)
+    collided = 0
+    try:
+        env.reset(seed=3)
+        assert env.filter.sensing is not None
+        while env.agents:
+            _, _, _, _, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+            collided += sum(bool(i.get("collided")) for i in infos.values())
+        assert env.filter.sensing.snapshots > 0  # the shield read through the model
+    finally:
+        env.close()
+    assert collided == 0
