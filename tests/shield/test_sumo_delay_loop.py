@@ -3,6 +3,8 @@ of ``rarl-safe shield`` routes the shield through the delay compensator (short r
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from rarl_safe.shield.config import SensingBounds
 from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 from rarl_safe.shielded_sumo.sensing import SensingNoise
@@ -20,3 +22,18 @@ def test_intersection_at_the_bounds_has_no_at_fault_collision() -> None:
     assert got["config"]["sensing"]["human_delay_s"] == b.human_max_delay_s
     # Lane changes are not admitted on compensated readings.
     assert got["lane_changes_refused"] == got["lane_changes_proposed"]
+
+
+def test_shield_command_sensing_options(tmp_path: Path) -> None:
+    import json
+
+    from rarl_safe.cli import main
+
+    out = tmp_path / "run"
+    assert main(["shield", "--scenario", "roundabout-v0", "--controller", "idm", "--steps",
+                 "100", "--sensing-human-delay-s", "0.2", "--sensing-gap-error-m", "0.3",
+                 "--ignore-sensing", "--out", str(out)]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["config"]["sensing"]["human_delay_s"] == 0.2
+    assert doc["config"]["sensing"]["gap_error_m"] == 0.3
+    assert doc["config"]["shield_sensing"]["compensate"] is False
