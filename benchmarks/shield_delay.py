@@ -122,6 +122,28 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def summary(rows: list[dict[str, Any]]) -> str:
+    """Markdown: per condition, runs and collisions; the median throughput ratio."""
+    lines = ["| condition | runs | at-fault collisions | all collisions | runs with an at-fault "
+             "collision |", "|---|---|---|---|---|"]
+    for cond in CONDITIONS:
+        got = [r for r in rows if r["condition"] == cond]
+        if got:
+            lines.append(f"| {cond} | {len(got)} | {sum(r['collisions_at_fault'] for r in got)} "
+                         f"| {sum(r['collisions_total'] for r in got)} | "
+                         f"{sum(r['collisions_at_fault'] > 0 for r in got)} |")
+    by = {_key(r): r for r in rows}
+    ratios = sorted(r["throughput_veh_per_h"] / ex["throughput_veh_per_h"]
+                    for k, r in by.items() if k[3] == "bounds"
+                    for ex in [by.get((*k[:3], "exact"))]
+                    if ex is not None and ex["throughput_veh_per_h"] > 0)
+    if ratios:
+        lines.append("")
+        lines.append(f"Throughput bounds / exact over {len(ratios)} pairs: median "
+                     f"{ratios[len(ratios) // 2]:.3f}, min {ratios[0]:.3f}, max {ratios[-1]:.3f}.")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1200)
@@ -135,6 +157,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--controllers", nargs="+", default=list(BUILTIN))
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=CONDITIONS)
     parser.add_argument("--resume", action="store_true", help="keep the runs already in --out")
+    parser.add_argument("--table", action="store_true",
+                        help="only print the summary and the table of the runs in --out")
     parser.add_argument("--margins", type=Path, default=None,
                         help="only compute the margin cost table and write it here")
     parser.add_argument("--out", type=Path,
@@ -150,6 +174,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             print(f"| {r['speed_mps']:.0f} | {r['risk']:.0f} | {r['exact_gap_m']:.2f} | "
                   f"{r['compensated_gap_m']:.2f} | {r['extra_m']:.2f} |")
         return margins
+    if args.table:
+        saved = json.loads(args.out.read_text())
+        print(summary(saved["runs"]))
+        print()
+        print(table(saved["runs"]))
+        return dict(saved)
     rows: list[dict[str, Any]] = []
     if args.resume and args.out.exists():
         rows = json.loads(args.out.read_text())["runs"]
