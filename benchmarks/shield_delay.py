@@ -34,6 +34,7 @@ from rarl_safe.shield.delay import DelayCompensator, SensedScene
 from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 from rarl_safe.shielded_sumo.run.report import clean, public, write_atomic
 from rarl_safe.shielded_sumo.sensing import SensingNoise
+from rarl_safe.verify.adversarial_delay import delayed_lane
 from scenarios import DEMAND_LEVELS, list_scenarios
 
 CONDITIONS = ("exact", "bounds", "beyond", "far", "ignored", "ignored_far")
@@ -122,6 +123,24 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def lane_study(seeds: int = 16, steps: int = 600) -> list[dict[str, Any]]:
+    """The real barrier of a lane of 3 shielded vehicles behind an adversarial human leader
+    (rarl_safe.verify.adversarial_delay) with readings at 1, 2 and 4 times the bounds, with and
+    without compensation: the bounds matter where SUMO traffic rarely reaches them."""
+    rows = []
+    for scale in (1.0, 2.0, 4.0):
+        for compensate in (True, False):
+            cfg = ShieldConfig(sensing=SensingBounds(compensate=compensate))
+            outs = [delayed_lane(cfg, seed, steps, scale=scale) for seed in range(seeds)]
+            rows.append({"scale": scale, "compensate": compensate, "seeds": seeds,
+                         "steps": steps,
+                         "min_barrier_m": min(o.min_barrier_m for o in outs),
+                         "seeds_with_violation": sum(o.violations > 0 for o in outs),
+                         "violation_steps": sum(o.violations for o in outs),
+                         "crashes": sum(o.crashes for o in outs)})
+    return rows
+
+
 def summary(rows: list[dict[str, Any]]) -> str:
     """Markdown: per condition, runs and collisions; the median throughput ratio."""
     lines = ["| condition | runs | at-fault collisions | all collisions | runs with an at-fault "
@@ -157,6 +176,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--controllers", nargs="+", default=list(BUILTIN))
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=CONDITIONS)
     parser.add_argument("--resume", action="store_true", help="keep the runs already in --out")
+    parser.add_argument("--lane", type=Path, default=None,
+                        help="only run the lane study (no SUMO) and write it here")
     parser.add_argument("--table", action="store_true",
                         help="only print the summary and the table of the runs in --out")
     parser.add_argument("--margins", type=Path, default=None,
@@ -174,6 +195,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             print(f"| {r['speed_mps']:.0f} | {r['risk']:.0f} | {r['exact_gap_m']:.2f} | "
                   f"{r['compensated_gap_m']:.2f} | {r['extra_m']:.2f} |")
         return margins
+    if args.lane is not None:
+        lane_rows = lane_study()
+        lane = {"bounds": vars(SensingBounds()), "rows": lane_rows}
+        write_atomic(args.lane, json.dumps(clean(lane), indent=1) + "\n")
+        print("| readings / bounds | compensated | min real barrier [m] | seeds with a "
+              "violation | violating relation-steps | crashes |")
+        print("|---|---|---|---|---|---|")
+        for r in lane_rows:
+            print(f"| {r['scale']:.0f} | {'yes' if r['compensate'] else 'no'} | "
+                  f"{r['min_barrier_m']:.3f} | {r['seeds_with_violation']}/{r['seeds']} | "
+                  f"{r['violation_steps']} | {r['crashes']} |")
+        return lane
     if args.table:
         saved = json.loads(args.out.read_text())
         print(summary(saved["runs"]))

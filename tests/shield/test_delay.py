@@ -8,77 +8,27 @@ import numpy as np
 import pytest
 
 from rarl_safe.shield import Scene, Shield, ShieldConfig
-from rarl_safe.shield.barrier import barrier_m, step_exact
 from rarl_safe.shield.config import SensingBounds
 from rarl_safe.shield.delay import DelayCompensator, SensedScene, worst_travel_m
-
-
-def _lane(cfg: ShieldConfig, seed: int, steps: int, n_ctrl: int = 3,
-          scale: float = 1.0) -> tuple[float, int]:
-    """Smallest real barrier over the run and the number of negative real gaps; the sensing
-    errors and delays are ``scale`` times the configured bounds (rounded up to steps)."""
-    rng = np.random.default_rng(seed)
-    dt, bounds = cfg.dt_s, cfg.sensing
-    k_h = int(np.ceil(bounds.delay_steps(dt, True) * scale))
-    k_c = int(np.ceil(bounds.delay_steps(dt, False) * scale))
-    e_g, e_v = bounds.gap_error_m * scale, bounds.speed_error_mps * scale
-    n = n_ctrl + 1  # vehicle 0 is the human leader
-    speed = np.full(n, rng.uniform(5.0, 30.0))
-    pos = -np.arange(n) * (speed[0] * 3.0 + 10.0)  # front bumpers, no vehicle length
-    risk = rng.uniform(0.0, 1.0, n)
-    ctrl = np.arange(n) > 0
-    ids = tuple(f"v{i}" for i in range(n))
-    shield, comp = Shield(cfg), DelayCompensator(cfg)
-    past: list[tuple[np.ndarray, np.ndarray]] = []
-    worst, crashes = np.inf, 0
-    for _ in range(steps):
-        past.append((pos.copy(), speed.copy()))
-        age_c, age_h = min(k_c, len(past) - 1), min(k_h, len(past) - 1)
-        old_c, old_h = past[-1 - age_c], past[-1 - age_h]
-        pairs = np.stack([np.arange(1, n), np.arange(n - 1)], axis=1)
-        human = pairs[:, 1] == 0
-        src = [old_h if h else old_c for h in human]
-        gaps = np.array([s[0][j] - s[0][i] for (i, j), s in zip(pairs, src, strict=True)])
-        lead_speed = np.array([s[1][j] for (_, j), s in zip(pairs, src, strict=True)])
-        gaps = np.maximum(gaps + rng.uniform(-e_g, e_g, gaps.shape), 0.0)
-        lead_speed = np.maximum(lead_speed + rng.uniform(-e_v, e_v, lead_speed.shape), 0.0)
-        own = np.maximum(old_c[1] + rng.uniform(-e_v, e_v, n), 0.0)
-        scene = Scene(own, ctrl, pairs, gaps, ids)
-        sensed = SensedScene(scene, np.full(n, age_c), np.where(human, age_h, age_c),
-                             lead_speed)
-        # Careless proposals: mostly full throttle, the shield has to hold every follower back.
-        proposal = np.where(rng.random(n) < 0.8, cfg.accel_max_mps2,
-                            rng.uniform(cfg.accel_min_mps2, cfg.accel_max_mps2, n))
-        accel, _, _ = comp.filter(shield, sensed, accel_mps2=proposal, risk=risk)
-        # Adversarial human leader: hard braking bursts, full throttle otherwise.
-        lead_a = -cfg.leader_brake if rng.random() < 0.3 else rng.uniform(-3.0, 3.0)
-        accel[0] = lead_a
-        new_speed, travel = step_exact(speed, accel, dt)
-        pos = pos + travel
-        speed = np.minimum(new_speed, cfg.speed_max_mps + 5.0)
-        real_gap = pos[pairs[:, 1]] - pos[pairs[:, 0]]
-        crashes += int(np.count_nonzero(real_gap <= 0.0))
-        h = barrier_m(real_gap, speed[pairs[:, 0]], speed[pairs[:, 1]], risk[pairs[:, 0]], cfg)
-        worst = min(worst, float(h.min()))
-    return worst, crashes
+from rarl_safe.verify.adversarial_delay import delayed_lane
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_real_barrier_stays_non_negative_at_the_bounds(seed: int) -> None:
-    worst, crashes = _lane(ShieldConfig(), seed, 400)
-    assert crashes == 0
-    assert worst >= -1e-9
+    out = delayed_lane(ShieldConfig(), seed, 400)
+    assert out.crashes == 0 and out.violations == 0
+    assert out.min_barrier_m >= -1e-9
 
 
 def test_without_compensation_the_readings_break_the_barrier() -> None:
     naive = ShieldConfig(sensing=SensingBounds(compensate=False))
-    results = [_lane(naive, seed, 400) for seed in range(8)]
-    assert min(w for w, _ in results) < -1e-3  # the test can fail: the bounds matter
+    results = [delayed_lane(naive, seed, 400) for seed in range(8)]
+    assert min(r.min_barrier_m for r in results) < -1e-3  # the test can fail: bounds matter
 
 
 def test_beyond_the_bounds_the_guarantee_is_gone() -> None:
-    results = [_lane(ShieldConfig(), seed, 400, scale=4.0) for seed in range(8)]
-    assert min(w for w, _ in results) < 0.0
+    results = [delayed_lane(ShieldConfig(), seed, 400, scale=4.0) for seed in range(8)]
+    assert min(r.min_barrier_m for r in results) < 0.0
 
 
 def test_worst_travel_matches_braking_to_a_stop() -> None:
