@@ -76,3 +76,12 @@ def test_sensing_bounds_are_validated() -> None:
     with pytest.raises(ValueError, match="vehicle_ids"):
         SensedScene(Scene([1.0], [True], [], []), np.array([0]), np.array([], dtype=np.int64),
                     np.array([]))
+
+
+def test_sensing_bounds_from_plain_data() -> None:
+    cfg = ShieldConfig.from_dict({"sensing": {"gap_error_m": 1.0, "compensate": False}})
+    assert cfg.sensing == SensingBounds(gap_error_m=1.0, compensate=False)
+    assert ShieldConfig().sensing.delay_steps(0.1, human=False) == 1
+    assert ShieldConfig().sensing.delay_steps(0.1, human=True) == 3
+    with pytest.raises(ValueError, match="unknown key"):
+        ShieldConfig.from_dict({"sensing": {"latency_s": 0.1}})
