@@ -42,12 +42,13 @@ class FieldRange:
     """One field's accepted values and the reason the guarantee holds there."""
 
     owner: str
-    """The dataclass: ``"ShieldConfig"`` or ``"RiskSchedule"``."""
+    """The dataclass: ``"ShieldConfig"``, ``"RiskSchedule"`` or ``"SensingBounds"``."""
     name: str
     """The field's name."""
     kind: str
     """``"float"``, ``"int"``, ``"bool"``, ``"pair"`` (two floats, at risk 0 and 1),
-    ``"optional_float"`` (None or a float) or ``"schedule"`` (a nested RiskSchedule)."""
+    ``"optional_float"`` (None or a float), ``"schedule"`` (a nested RiskSchedule) or
+    ``"sensing"`` (a nested SensingBounds)."""
     unit: str
     """Unit of the values ("" where there is none)."""
     proof: str
@@ -72,7 +73,8 @@ class FieldRange:
     def interval_text(self) -> str:
         """The accepted values as the error messages and the docs print them, unit included."""
         if not self.is_numeric:
-            return "true or false" if self.kind == "bool" else "a valid RiskSchedule"
+            return {"bool": "true or false", "schedule": "a valid RiskSchedule"}.get(
+                self.kind, "a valid SensingBounds")
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "+inf" if self.high is None else f"{self.high:g}"
         text = f"[{lo}, {hi}]"
@@ -87,7 +89,14 @@ class FieldRange:
 
 
 _CONST = "lemma constant"
-_SHIELD, _SCHED = "ShieldConfig", "RiskSchedule"
+_SHIELD, _SCHED, _SENSE = "ShieldConfig", "RiskSchedule", "SensingBounds"
+#: The nested dataclasses of a ShieldConfig: field name -> owner of their entries.
+NESTED: dict[str, str] = {"risk": _SCHED, "sensing": _SENSE}
+_SENSING_REASON = (
+    "the delay lemmas (verify/lemmas_delay.py) take the bound as a constant and are proved "
+    "for the configuration's value; beyond the limit the compensator's worst case leaves no "
+    "usable gap (docs/shield_delay.md)."
+)
 
 #: The declared table: every field of ShieldConfig and RiskSchedule, in field order.
 FIELD_RANGES: tuple[FieldRange, ...] = (
@@ -161,6 +170,24 @@ FIELD_RANGES: tuple[FieldRange, ...] = (
        "Exponent of the interpolation: the proofs quantify over w = r**shape in [0, 1], a "
        "bijection for any shape > 0; 0.2 to 5 bounds how abruptly margins rise.",
        low=0.2, high=5.0),
+    FieldRange(_SHIELD, "sensing", "sensing", "", _CONST,
+       "The delay and error bounds of what the shield reads (a SensingBounds, each field "
+       "declared below); the delay lemmas are proved for its values.")
+    ,
+    FieldRange(_SENSE, "max_delay_s", "float", "s", _CONST,
+       "Age of a controlled vehicle's V2V state: non-negative, " + _SENSING_REASON,
+       low=0.0, high=2.0),
+    FieldRange(_SENSE, "human_max_delay_s", "float", "s", _CONST,
+       "Age of a human leader's or an obstacle's radar reading: non-negative, "
+       + _SENSING_REASON, low=0.0, high=2.0),
+    FieldRange(_SENSE, "gap_error_m", "float", "m", _CONST,
+       "Error of a measured gap: non-negative, " + _SENSING_REASON, low=0.0, high=5.0),
+    FieldRange(_SENSE, "speed_error_mps", "float", "m/s", _CONST,
+       "Error of a measured speed: non-negative, " + _SENSING_REASON, low=0.0, high=5.0),
+    FieldRange(_SENSE, "compensate", "bool", "", _CONST,
+       "Whether the shield accounts for the bounds; `false` is the unsound shield that "
+       "`rarl-safe verify` refutes (a counterexample, exit 1) and `Shield(verified=True)` "
+       "refuses, kept to show that the bounds matter."),
 )
 
 
@@ -238,10 +265,13 @@ def _type_problems(obj: Any) -> list[str]:
         problem = _type_problem(entry, getattr(obj, name, None))
         if problem:
             out.append(problem)
-    if type(obj).__name__ == _SHIELD and type(getattr(obj, "risk", None)).__name__ == _SCHED:
-        out += _type_problems(obj.risk)
-    elif type(obj).__name__ == _SHIELD:
-        out.append(f"ShieldConfig.risk must be a RiskSchedule, got {obj.risk!r}")
+    if type(obj).__name__ == _SHIELD:
+        for name, owner in NESTED.items():
+            nested = getattr(obj, name, None)
+            if type(nested).__name__ == owner:
+                out += _type_problems(nested)
+            else:
+                out.append(f"ShieldConfig.{name} must be a {owner}, got {nested!r}")
     return out
 
 
@@ -253,7 +283,8 @@ def _range_problems(obj: Any) -> list[str]:
             if problem:
                 out.append(problem)
     if type(obj).__name__ == _SHIELD:
-        out += _range_problems(obj.risk)
+        for name in NESTED:
+            out += _range_problems(getattr(obj, name))
         if not out:  # the dependent bounds read other fields, which must be sound first
             out += _dependent_problems(obj)
     return out
@@ -264,7 +295,8 @@ def _dependent_problems(cfg: Any) -> list[str]:
     for entry in FIELD_RANGES:
         if entry.at_least is None:
             continue
-        holder = cfg if entry.owner == _SHIELD else cfg.risk
+        holder = cfg if entry.owner == _SHIELD else getattr(
+            cfg, next(n for n, o in NESTED.items() if o == entry.owner))
         value = getattr(holder, entry.name)
         if value is None:
             continue

@@ -15,6 +15,7 @@ from rarl_safe.shield.config import ShieldConfig
 from rarl_safe.shield.ranges import problems as range_problems
 from rarl_safe.verify.engine import PROVED, Lemma, LemmaResult, resolve_requirements, run_lemma
 from rarl_safe.verify.lemmas import longitudinal_lemmas
+from rarl_safe.verify.lemmas_delay import delay_lemmas
 from rarl_safe.verify.lemmas_manoeuvre import (
     collision_lemmas,
     comfort_lemmas,
@@ -50,6 +51,10 @@ ASSUMPTIONS = (
     "Conflict zones: the other vehicle accelerates towards the zone at most at "
     "conflict_other_accel_mps2 (>= accel_max_mps2, validated); the lemmas cover the vehicle "
     "that yields, the order of the two relies on this bound.",
+    "Sensing (delay lemmas): every reading is at most the larger delay of SensingBounds old "
+    "(in whole steps) and off by at most its gap and speed errors; the ego's past commands were "
+    "executed exactly; delay_invariance takes one step of age (the reachability and monotone "
+    "lemmas extend it to any age by induction over the steps).",
     "Lane change, human target-lane follower: it reacts within tau(r) of the ego's risk and "
     "then brakes at b_c(r); the ego brakes no harder than b_c(r) during the manoeuvre.",
 )
@@ -133,6 +138,7 @@ def build_lemmas(cfg: ShieldConfig) -> tuple[SymbolicShield, list[Lemma]]:
         *lane_change_lemmas(sym),
         *comfort_lemmas(sym),
         *conflict_lemmas(sym),
+        *delay_lemmas(sym),
     ]
     # The cheap, basic lemmas first, so that stopping at the first failure stops early.
     lemmas.sort(key=lambda lem: lem.name not in _FIRST)
@@ -152,6 +158,11 @@ def parameter_box(cfg: ShieldConfig) -> dict[str, Any]:
         "follower_brake_mps2": cfg.brake_mps2,
         "leader_brake_mps2": cfg.leader_brake,
         "dt_s": cfg.dt_s,
+        "reading_age_s": [0.0, max(cfg.sensing.delay_steps(cfg.dt_s, True),
+                                   cfg.sensing.delay_steps(cfg.dt_s, False)) * cfg.dt_s],
+        "gap_error_m": [-cfg.sensing.gap_error_m, cfg.sensing.gap_error_m],
+        "speed_error_mps": [-cfg.sensing.speed_error_mps, cfg.sensing.speed_error_mps],
+        "compensate": cfg.sensing.compensate,
     }
 
 

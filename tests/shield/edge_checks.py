@@ -19,7 +19,7 @@ import numpy as np
 
 from rarl_safe.shield import ConflictRelations, LateralRelations, Scene, Shield, ShieldConfig
 from rarl_safe.shield.barrier import barrier_m, required_gap_m, step_exact
-from rarl_safe.shield.config import RiskSchedule
+from rarl_safe.shield.config import RiskSchedule, SensingBounds
 from rarl_safe.shield.ranges import DERIVED, FieldRange
 
 #: Simulated time of each closed loop [s] (long enough to stop from 20 m/s at 2 m/s^2).
@@ -57,6 +57,8 @@ def with_field(entry: FieldRange, value: Any) -> ShieldConfig:
     """The default configuration with one field set (validated), dependents made consistent."""
     if entry.owner == "RiskSchedule":
         return ShieldConfig(risk=RiskSchedule(**{entry.name: value}))
+    if entry.owner == "SensingBounds":
+        return ShieldConfig(sensing=SensingBounds(**{entry.name: value}))
     overrides: dict[str, Any] = {entry.name: value}
     # Ranges that depend on this field (conflict_other_accel >= accel_max, ...) follow it.
     probe = _unchecked_replace(ShieldConfig(), overrides)

@@ -19,7 +19,7 @@ from typing import Any
 import pytest
 
 from rarl_safe.shield import ShieldConfig
-from rarl_safe.shield.config import RiskSchedule
+from rarl_safe.shield.config import RiskSchedule, SensingBounds
 from rarl_safe.shield.ranges import FIELD_RANGES, FieldRange, entries, ranges_markdown
 from rarl_safe.verify.run import verify_config
 from rarl_safe.verify.unchecked import unchecked_config, unchecked_risk_schedule
@@ -32,7 +32,7 @@ from tests.shield.edge_checks import (
     with_field,
 )
 
-DATACLASSES = (ShieldConfig, RiskSchedule)
+DATACLASSES = (ShieldConfig, RiskSchedule, SensingBounds)
 NUMERIC = [e for e in FIELD_RANGES if e.is_numeric]
 EDGES = [(e, side) for e in NUMERIC for side in ("low", "high")]
 #: A bool's two values are its edges.
@@ -68,6 +68,7 @@ def test_every_entry_names_a_field_of_the_right_type() -> None:
         "optional_float": float | None,
         "pair": tuple[float, float],
         "schedule": RiskSchedule,
+        "sensing": SensingBounds,
     }
     for entry in FIELD_RANGES:
         cls = {c.__name__: c for c in DATACLASSES}[entry.owner]
@@ -80,14 +81,16 @@ def test_every_entry_names_a_field_of_the_right_type() -> None:
 def test_defaults_lie_inside_the_ranges() -> None:
     ShieldConfig()  # validates every entry, the dependent ones included
     for entry in NUMERIC:
-        holder: Any = ShieldConfig() if entry.owner == "ShieldConfig" else RiskSchedule()
+        holder: Any = {"ShieldConfig": ShieldConfig, "RiskSchedule": RiskSchedule,
+                       "SensingBounds": SensingBounds}[entry.owner]()
         assert getattr(holder, entry.name) is not None or entry.kind == "optional_float"
 
 
 @pytest.mark.parametrize(("entry", "side"), EDGES, ids=_id)
 def test_edge_is_accepted_and_just_outside_is_rejected(entry: FieldRange, side: str) -> None:
     cfg = with_field(entry, edge_value(entry, side))
-    holder = cfg if entry.owner == "ShieldConfig" else cfg.risk
+    holder = {"ShieldConfig": cfg, "RiskSchedule": cfg.risk,
+              "SensingBounds": cfg.sensing}[entry.owner]
     assert getattr(holder, entry.name) == edge_value(entry, side, cfg)
     bad = outside_value(entry, side)
     label = re.escape(f"{entry.owner}.{entry.name}")
@@ -106,6 +109,8 @@ def test_verify_refuses_a_configuration_just_outside(entry: FieldRange, side: st
     bad = outside_value(entry, side)
     if entry.owner == "ShieldConfig":
         cfg = unchecked_config(**{entry.name: bad})
+    elif entry.owner == "SensingBounds":
+        cfg = unchecked_config(sensing={entry.name: bad})
     else:
         cfg = unchecked_config(risk=unchecked_risk_schedule(**{entry.name: bad}))
     try:
@@ -137,7 +142,7 @@ def test_closed_loop_at_the_edge(entry: FieldRange, side: str) -> None:
 
 @pytest.mark.parametrize(("entry", "value"), SWITCHES, ids=_id)
 def test_closed_loop_with_each_switch(entry: FieldRange, value: bool) -> None:
-    cfg = ShieldConfig(**{entry.name: value})  # type: ignore[arg-type]
+    cfg = with_field(entry, value)
     for risk in (0.0, 1.0):
         for leader in ("obstacle", "human", "chain"):
             follow_closed_loop(cfg, risk, leader)
@@ -146,7 +151,7 @@ def test_closed_loop_with_each_switch(entry: FieldRange, value: bool) -> None:
 def test_every_entry_gets_an_edge_check() -> None:
     checked = {e.name for e, _ in EDGES} | {e.name for e, _ in SWITCHES}
     for entry in FIELD_RANGES:
-        assert entry.name in checked or entry.kind == "schedule", (
+        assert entry.name in checked or entry.kind in ("schedule", "sensing"), (
             f"{entry.owner}.{entry.name} (kind {entry.kind!r}) gets no edge check here"
         )
 
