@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from rarl_safe.experiments import plots as figures
-from rarl_safe.experiments._io import write_csv_atomic, write_json_atomic
+from rarl_safe.experiments._io import read_json, write_csv_atomic, write_json_atomic
 from rarl_safe.experiments.metrics import METRICS, pool, run_counts
 from rarl_safe.experiments.profiles import REFERENCE_METHOD, REFERENCE_SHIELD
 from rarl_safe.experiments.stats import LEVEL
@@ -51,7 +51,9 @@ def load_results(out_dir: Path) -> dict[str, dict[str, Any]]:
     """run id -> result dict of every finished run, checked for the C2 keys and one budget."""
     results: dict[str, dict[str, Any]] = {}
     for path in sorted((out_dir / "runs").glob(f"*/{RESULT_NAME}")):
-        result = json.loads(path.read_text())
+        result = read_json(path)  # names the file when it does not parse
+        if not isinstance(result, dict):
+            raise ValueError(f"{path}: not a run result (a JSON {type(result).__name__})")
         missing = [k for k in REQUIRED_KEYS if k not in result]
         missing += [f"spec.{k}" for k in SPEC_KEYS if k not in result.get("spec", {})]
         if missing:
@@ -117,10 +119,10 @@ def _pending_and_failed(out_dir: Path, finished: set[str]) -> tuple[list[str], l
     missing: list[str] = []
     failures = out_dir / "failures.json"
     if failures.exists():
-        failed = sorted(f["run_id"] for f in json.loads(failures.read_text()))
+        failed = sorted(f["run_id"] for f in read_json(failures))
     sweep = out_dir / "sweep.json"
     if sweep.exists():
-        grid = [r["run_id"] for r in json.loads(sweep.read_text())["runs"]]
+        grid = [r["run_id"] for r in read_json(sweep)["runs"]]
         missing = sorted(set(grid) - finished - set(failed))
     return missing, sorted(set(failed) - finished)
 

@@ -18,7 +18,6 @@ summary and in the report, never dropped silently.
 from __future__ import annotations
 
 import dataclasses
-import json
 import multiprocessing as mp
 import os
 import queue
@@ -30,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rarl_safe.experiments._io import write_json_atomic
+from rarl_safe.experiments._io import UnreadableFile, read_json, write_json_atomic
 from rarl_safe.experiments.progress import SweepProgress
 from rarl_safe.experiments.worker import RESULT_NAME, child_main, load_learner, ray_entry
 
@@ -113,13 +112,26 @@ def _check_budgets(runs_dir: Path, specs: Sequence[Any]) -> None:
         if got != wanted:
             raise ValueError(f"runs of one sweep must share a budget: {got} != {wanted}")
     for result in sorted(runs_dir.glob(f"*/{RESULT_NAME}")):
-        stored = json.loads(result.read_text())["spec"]
+        stored = read_result(result)["spec"]
         old = {f: stored.get(f) for f in BUDGET_FIELDS}
         if old != wanted:
             raise ValueError(
                 f"{result} was trained with budget {old}, this sweep asks for {wanted}; "
                 "use another --out directory for another profile"
             )
+
+
+def read_result(path: Path) -> dict[str, Any]:
+    """A run's ``result.json``; a file that does not parse or lacks the run's ``spec`` is an
+    error naming it (delete it to retrain that run): it is never taken as finished."""
+    try:
+        data = read_json(path)
+    except UnreadableFile as err:
+        raise ValueError(f"{err}; delete it to train that run again") from None
+    if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
+        raise ValueError(f"{path}: not a run result (no 'spec' object); delete it to train that "
+                         "run again")
+    return data
 
 
 def run_sweep(
@@ -198,7 +210,7 @@ def _write_summary(
     previous = out_dir / "summary.json"
     if previous.exists():
         try:
-            walls.update(json.loads(previous.read_text()).get("run_wall_s", {}))
+            walls.update(read_json(previous).get("run_wall_s", {}))
         except (ValueError, AttributeError):
             walls = {}
     walls.update({o.run_id: o.wall_s for o in summary.outcomes.values() if o.wall_s})

@@ -99,7 +99,7 @@ class ParallelTrainer(Trainer):
                         break  # budget spent: the rest of the segment is dropped
                     self.st.env_steps += 1
                     tr.env_steps = self.st.env_steps
-                    self.algo.record(tr)
+                    self.record(tr)
                     self.update_while_ready()
                     recorded += 1
                 ends += [e for i, e in w_ends if i <= recorded]

@@ -3,8 +3,16 @@
 ``train_run`` trains ``spec.method`` on ``spec.scenario`` (shield on/off), evaluates every
 ``eval_every_steps`` environment steps and at the end (:mod:`rarl_safe.learners.evaluation`),
 checkpoints into ``run_dir/checkpoints/``, logs ``run_dir/train_log.csv`` and TensorBoard
-(``run_dir/tensorboard``) and finally writes ``run_dir/result.json`` atomically; its
+(``run_dir/tensorboard``) and finally writes ``run_dir/result.json`` atomically, as strict
+JSON (a non-finite number is null, its path recorded under ``non_finite_as_null``); its
 presence means the run finished (``train_run`` then returns it without training).
+
+A run that fails (a non-finite loss, gradient, weight or input stops it at once,
+:mod:`rarl_safe.learners.common.finite`, naming the tensor and the step) writes
+``run_dir/failed.json`` (the error, the step) and no ``result.json``: it is never marked
+finished. Checkpoints carry a schema version and a SHA-256 (:mod:`rarl_safe.learners.checkpoint`);
+a corrupted, truncated or inconsistent one (another spec, step counters beyond the budget,
+non-finite weights) is refused with its path.
 
 Timing of evaluations and checkpoints: libsumo is one simulation per process, so the
 trainer evaluates and checkpoints at the end of a training episode (the first one after the
@@ -27,6 +35,7 @@ import math
 import os
 import subprocess
 import time
+import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,12 +45,23 @@ import numpy as np
 import torch
 
 from rarl_safe._config import config_to_dict
-from rarl_safe.learners.base import Algorithm
+from rarl_safe._io import read_json, write_json_atomic
+from rarl_safe.learners.base import Algorithm, Transition
+from rarl_safe.learners.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from rarl_safe.learners.common.config import load_config
+from rarl_safe.learners.common.finite import (
+    NonFiniteError,
+    check_state_tree,
+    check_transition,
+    check_update_scalars,
+    check_weights,
+    guard_gradients,
+)
 from rarl_safe.learners.registry import METHODS, method_module
 from rarl_safe.learners.rollout import Collector, build_env, env_spec_of
 
 CHECKPOINT = "checkpoints/last.pt"
+FAILED = "failed.json"
 VERSION_PACKAGES = ("rarl-safe", "numpy", "torch", "scipy", "osqp", "libsumo", "sumolib",
                     "pettingzoo", "gymnasium")
 Progress = Callable[[dict[str, Any]], None]
@@ -124,18 +144,6 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     write_atomic(path, buf.getvalue())
 
 
-def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
-
-
-def load_checkpoint(path: Path) -> dict[str, Any]:
-    state: dict[str, Any] = torch.load(path, weights_only=True)
-    return state
-
-
 def versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -201,6 +209,11 @@ class Trainer:
         self.st = TrainerState(next_eval=spec.eval_every_steps)
         self._writer: Any = None
         self._last_checkpoint = time.perf_counter()
+        self._grad_hooks = guard_gradients(self.algo, self.where)
+
+    def where(self) -> str:
+        """"at update 7 (env step 640)", for the messages of a failed run."""
+        return f"at update {self.st.updates + 1} (env step {self.st.env_steps})"
 
     # ---- checkpoints
     def checkpoint(self) -> None:
@@ -216,22 +229,49 @@ class Trainer:
             "torch_rng": torch.get_rng_state(), "spec": json.dumps(self.spec.as_dict())})
 
     def restore(self) -> bool:
+        """Continue from the checkpoint, if there is one; :class:`CheckpointError` naming it
+        when it is corrupted (:func:`load_checkpoint`) or does not fit this run."""
         path = self.run_dir / CHECKPOINT
         if not path.exists():
             return False
         ck = load_checkpoint(path)
-        if json.loads(ck["spec"]) != self.spec.as_dict():
-            raise ValueError(f"checkpoint {path} belongs to another spec: {ck['spec']}")
-        self.algo.load_state_dict(ck["algo"])
-        t = dict(ck["trainer"])
-        for k in ("train_log", "evaluations", "last_update"):
-            t[k] = json.loads(t[k])
-        self.st = TrainerState(**t)
-        self.rng.bit_generator.state = json.loads(ck["rng"])
-        self.collector.episode = int(ck["collector"]["episode"])
-        self.collector._next_key = int(ck["collector"]["next_key"])
-        torch.set_rng_state(ck["torch_rng"])
+        try:
+            spec = json.loads(ck["spec"])
+            if spec != self.spec.as_dict():
+                raise CheckpointError(f"checkpoint {path} belongs to another spec: {spec}")
+            t = dict(ck["trainer"])
+            for k in ("train_log", "evaluations", "last_update"):
+                t[k] = json.loads(t[k])
+            st = TrainerState(**t)
+            self.algo.load_state_dict(ck["algo"])
+            self.rng.bit_generator.state = json.loads(ck["rng"])
+            self.collector.episode = int(ck["collector"]["episode"])
+            self.collector._next_key = int(ck["collector"]["next_key"])
+            torch.set_rng_state(ck["torch_rng"])
+        except CheckpointError:
+            raise
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise CheckpointError(f"checkpoint {path}: does not fit this run "
+                                  f"({type(err).__name__}: {err})") from None
+        total = self.spec.total_env_steps
+        counters = {"env_steps": st.env_steps, "episodes": st.episodes, "updates": st.updates}
+        if not 0 <= st.env_steps <= total or min(counters.values()) < 0 \
+                or not st.next_eval > 0 or not math.isfinite(st.wall_s):
+            raise CheckpointError(f"checkpoint {path}: inconsistent counters {counters}, "
+                                  f"next_eval {st.next_eval}, wall_s {st.wall_s} (the budget "
+                                  f"is {total} env steps)")
+        try:
+            check_state_tree(ck["algo"], "in the checkpoint")
+            check_weights(self.algo, "in the checkpoint")
+        except NonFiniteError as err:
+            raise CheckpointError(f"checkpoint {path}: {err}") from None
+        self.st = st
         return True
+
+    def record(self, tr: Transition) -> None:
+        """Hand one step to the learner, after checking its inputs are finite."""
+        check_transition(tr, f"at env step {self.st.env_steps}")
+        self.algo.record(tr)
 
     # ---- logs
     def writer(self) -> Any:
@@ -270,7 +310,7 @@ class Trainer:
         for k, v in ev.items():
             if isinstance(v, int | float) and k != "env_steps":
                 w.add_scalar(f"eval/{k}", v, self.st.env_steps)
-        write_atomic(self.run_dir / "evaluations.json", json.dumps(self.st.evaluations))
+        write_json_atomic(self.run_dir / "evaluations.json", self.st.evaluations, indent=None)
 
     def report(self) -> None:
         if self.progress is not None:
@@ -298,7 +338,12 @@ class Trainer:
 
     def update_while_ready(self) -> None:
         while self.algo.ready_to_update():
-            self.st.last_update = self.algo.update()
+            where = self.where()
+            stats = self.algo.update()
+            check_update_scalars(stats, where)
+            check_weights(self.algo, f"after update {self.st.updates + 1} "
+                                     f"(env step {self.st.env_steps})")
+            self.st.last_update = stats
             self.st.updates += 1
 
     def train(self) -> None:
@@ -309,7 +354,7 @@ class Trainer:
                 tr, end = self.collector.step(self.algo.act, self.st.env_steps + 1)
                 if tr is not None:
                     self.st.env_steps += 1
-                    self.algo.record(tr)
+                    self.record(tr)
                     self.update_while_ready()
             if end is None:  # budget spent mid-episode: the episode is dropped
                 self.env.close()
@@ -333,9 +378,11 @@ class Trainer:
                   "versions": versions(), "git_revision": git_revision(),
                   "evaluations": self.st.evaluations, "train_log": self.st.train_log,
                   "wall_s": self.st.wall_s}
-        write_atomic(self.run_dir / "result.json", json.dumps(result, indent=1))
+        write_json_atomic(self.run_dir / "result.json", result, indent=1)
+        (self.run_dir / FAILED).unlink(missing_ok=True)
         self.report()
-        return result
+        got: dict[str, Any] = read_json(self.run_dir / "result.json")  # what the file says
+        return got
 
 
 def train_run(spec: RunSpec, run_dir: Path, *, resume: bool = True,
@@ -345,7 +392,7 @@ def train_run(spec: RunSpec, run_dir: Path, *, resume: bool = True,
     run_dir = Path(run_dir)
     done = run_dir / "result.json"
     if resume and done.exists():
-        got: dict[str, Any] = json.loads(done.read_text())
+        got: dict[str, Any] = read_json(done)  # names the file if it does not parse
         return got
     run_dir.mkdir(parents=True, exist_ok=True)
     if spec.n_workers > 1:
@@ -359,5 +406,11 @@ def train_run(spec: RunSpec, run_dir: Path, *, resume: bool = True,
             trainer.report()
         trainer.train()
         return trainer.finish()
+    except Exception as err:  # failed, never finished: say so next to the run's files
+        write_json_atomic(run_dir / FAILED, {
+            "status": "failed", "error": f"{type(err).__name__}: {err}",
+            "env_steps": trainer.st.env_steps, "updates": trainer.st.updates,
+            "traceback": traceback.format_exc()})
+        raise
     finally:
         trainer.close()

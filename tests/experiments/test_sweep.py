@@ -84,6 +84,18 @@ def test_mixed_budgets_are_refused(tmp_path: Path) -> None:
         run_sweep(other, tmp_path, SweepOptions(learner_module=FAKE))
 
 
+@pytest.mark.parametrize("broken", ['{"spec": {"total_env_steps": NaN}', "{\"spec\": {", "[]"])
+def test_a_broken_result_is_named(tmp_path: Path, broken: str) -> None:
+    fields = _fields(2)
+    first = run_sweep(fields, tmp_path, SweepOptions(learner_module=FAKE, max_cpus=2))
+    bad = tmp_path / "runs" / next(iter(first.outcomes)) / "result.json"
+    bad.write_text(broken)
+    with pytest.raises(ValueError, match=rf"{bad}: not (valid JSON|a run result)"):
+        run_sweep(fields, tmp_path, SweepOptions(learner_module=FAKE, max_cpus=2))
+    with pytest.raises(ValueError, match=rf"{bad}: not (valid JSON|a run result)"):
+        build_report(tmp_path, n_boot=200)
+
+
 def test_options_are_checked() -> None:
     with pytest.raises(ValueError, match="'cluster'"):
         SweepOptions(backend="cluster")

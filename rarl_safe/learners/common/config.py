@@ -4,6 +4,8 @@ the list of valid ones (:func:`rarl_safe._config.config_from_dict`)."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -37,7 +39,25 @@ def load_config(cls: type[ConfigT], method: str,
     if not path.exists():
         raise FileNotFoundError(f"no shipped config for method {method!r}: {path}")
     values = merge(read_toml(path), dict(overrides or {}))
-    return config_from_dict(cls, values, where=f"{method} config")
+    config = config_from_dict(cls, values, where=f"{method} config")
+    check_numbers(config, f"{method} config")
+    return config
+
+
+def check_numbers(config: Any, where: str) -> None:
+    """Every float field (nested configs included) finite, every learning rate (a field named
+    ``lr`` or ``lr_*``) positive: a NaN or infinite step size poisons every weight at the
+    first update."""
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        name = f"{where}: {f.name}"
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            check_numbers(value, f"{where}: {f.name}")
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{name} = {value!r} is not a finite number")
+        if (f.name == "lr" or f.name.startswith("lr_")) and isinstance(value, int | float) \
+                and not value > 0:
+            raise ValueError(f"{name} = {value!r}: a learning rate must be > 0")
 
 
 def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
