@@ -3,8 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
+
+from rarl_safe.commands._arguments import (
+    OneLineParser,
+    UsageError,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    run_handler,
+)
+from rarl_safe.commands._out import add_force_argument
 
 
 def _shield_demo(args: argparse.Namespace) -> int:
@@ -63,14 +74,26 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 def _risk_eval(args: argparse.Namespace) -> int:
+    from rarl_safe.commands._out import prepare_out
     from rarl_safe.risk import evaluate
 
+    # the options are the risk module's (shared with its own main); checked here, before SUMO
+    if not (math.isfinite(args.duration_s) and args.duration_s > 0.0):
+        raise UsageError(f"--duration-s must be a number > 0, got {args.duration_s}")
+    for option, seeds in (("--train-seeds", args.train_seeds), ("--test-seeds", args.test_seeds)):
+        if min(seeds) < 0:
+            raise UsageError(f"{option} must be integers >= 0, got {seeds}")
+    if args.replay_data is not None and not args.replay_data.is_dir():
+        raise UsageError(f"--replay-data {args.replay_data}: no such folder")
+    if args.cache is not None and args.cache.exists() and not args.cache.is_dir():
+        raise UsageError(f"--cache {args.cache}: is a file, not a folder")
+    prepare_out(args.out, "risk-eval", force=args.force)
     return evaluate.run(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rarl-safe`` (exposed for docs and tests)."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="rarl-safe",
         description="Risk-adaptive safety shield for multi-agent RL on autonomous vehicles.",
     )
@@ -81,12 +104,15 @@ def build_parser() -> argparse.ArgumentParser:
         description="A human leader that brakes at random times and shielded followers driven "
         "by a careless controller; prints every intervention with its reason.",
     )
-    demo.add_argument("--vehicles", type=int, default=5, help="shielded followers (default 5)")
-    demo.add_argument("--steps", type=int, default=300, help="steps to run (default 300)")
-    demo.add_argument("--dt", type=float, default=0.1, help="step length [s] (default 0.1)")
-    demo.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    demo.add_argument("--vehicles", type=positive_int, default=5,
+                      help="shielded followers (default 5)")
+    demo.add_argument("--steps", type=positive_int, default=300, help="steps to run (default 300)")
+    demo.add_argument("--dt", type=positive_float, default=0.1,
+                      help="step length [s] (default 0.1)")
+    demo.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default 0)")
     demo.add_argument("--backend", default="osqp", help="QP backend (default osqp)")
-    demo.add_argument("--max-lines", type=int, default=60, help="lines of detail to print")
+    demo.add_argument("--max-lines", type=non_negative_int, default=60,
+                      help="lines of detail to print")
     demo.set_defaults(handler=_shield_demo)
     scen = sub.add_parser(
         "scenarios",
@@ -105,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     from rarl_safe.risk.evaluate import add_arguments
 
     add_arguments(risk_eval)
+    add_force_argument(risk_eval)
     risk_eval.set_defaults(handler=_risk_eval)
     from rarl_safe.commands import register_all
 
@@ -117,11 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # what was asked: records name it
-    try:
-        return int(args.handler(args))
-    except (ValueError, ImportError) as err:
-        print(f"rarl-safe {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    return run_handler(args.command, args.handler, args)  # bad input: one line, exit 2
 
 
 if __name__ == "__main__":

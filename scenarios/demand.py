@@ -4,6 +4,13 @@ All randomness comes from one ``np.random.Generator``: arrival times, routes, wh
 are AVs (``av_share``) or trucks (``truck_share`` of the humans), and which human profile each
 human gets. SUMO's own ``--seed`` (driver imperfection, departure speed deviation) is drawn
 from the same generator by the bridge.
+
+The traffic of a seed does not depend on the episode's length: ``duration_s`` only decides
+where the arrivals stop. The generator gives a fixed number of draws (the human profiles, one
+seed per entry and one for the pedestrians), whatever the duration, so the draws after it (the
+SUMO seed) are the same; each entry's arrivals are cumulative exponential gaps from that
+entry's own streams (times, routes, AV, truck, profile), so a longer run only appends
+vehicles to a shorter one's.
 """
 
 from __future__ import annotations
@@ -47,11 +54,29 @@ class DemandSample:
         return sum(1 for v in self.vehicles if v[3] == "av")
 
 
+#: Exponential gaps drawn per block (any size gives the same sequence; blocks bound memory).
+_GAP_BLOCK = 256
+
+
 def _poisson_times(rng: np.random.Generator, rate_per_s: float, duration_s: float) -> np.ndarray:
+    """Arrival times of a Poisson process in [0, duration_s): cumulative exponential gaps, so
+    that the arrivals of a shorter duration are a prefix of a longer one's."""
     if rate_per_s <= 0:
         return np.zeros(0)
-    n = int(rng.poisson(rate_per_s * duration_s))
-    return np.sort(rng.uniform(0.0, duration_s, n))
+    blocks: list[np.ndarray] = []
+    t = 0.0
+    while t < duration_s:
+        times = t + np.cumsum(rng.exponential(1.0 / rate_per_s, _GAP_BLOCK))
+        blocks.append(times)
+        t = float(times[-1])
+    times = np.concatenate(blocks)
+    return times[times < duration_s]
+
+
+def _streams(seed: int) -> dict[str, np.random.Generator]:
+    """Independent generators of one entry, one per quantity drawn per vehicle."""
+    names = ("times", "route", "av", "truck", "profile")
+    return {name: np.random.default_rng([seed, k]) for k, name in enumerate(names)}
 
 
 def sample_demand(spec: ScenarioSpec, cfg: DemandConfig, rng: np.random.Generator) -> DemandSample:
@@ -59,16 +84,20 @@ def sample_demand(spec: ScenarioSpec, cfg: DemandConfig, rng: np.random.Generato
     humans = human_profiles(rng, cfg.n_profiles)
     vtypes = [*humans, truck_type(), av_type()]
     vehicles: list[tuple[str, float, str, str]] = []
-    for entry, vph in spec.vph(cfg.demand).items():
+    entries = spec.vph(cfg.demand)
+    # a fixed number of draws, whatever the duration (see the module docstring)
+    entry_seeds = rng.integers(0, 2**63 - 1, size=len(entries) + 1)
+    for (entry, vph), entry_seed in zip(entries.items(), entry_seeds[:-1], strict=True):
         routes = [r for r in spec.routes if r.entry == entry]
         shares = np.array([r.share for r in routes], dtype=float)
         shares /= shares.sum()
-        times = _poisson_times(rng, vph / 3600.0, cfg.duration_s)
+        streams = _streams(int(entry_seed))
+        times = _poisson_times(streams["times"], vph / 3600.0, cfg.duration_s)
         n = times.size
-        route_idx = rng.choice(len(routes), size=n, p=shares)
-        is_av = rng.random(n) < cfg.av_share
-        is_truck = rng.random(n) < cfg.truck_share
-        profile = rng.integers(0, len(humans), n)
+        route_idx = streams["route"].choice(len(routes), size=n, p=shares)
+        is_av = streams["av"].random(n) < cfg.av_share
+        is_truck = streams["truck"].random(n) < cfg.truck_share
+        profile = streams["profile"].integers(0, len(humans), n)
         for k in range(n):
             if is_av[k]:
                 vt = "av"
@@ -81,9 +110,10 @@ def sample_demand(spec: ScenarioSpec, cfg: DemandConfig, rng: np.random.Generato
     persons: list[tuple[str, float, str, str]] = []
     pph = spec.pedestrian_pph.get(cfg.demand, 0.0)
     if spec.walks and pph > 0:
-        times = _poisson_times(rng, pph / 3600.0, cfg.duration_s)
+        streams = _streams(int(entry_seeds[-1]))
+        times = _poisson_times(streams["times"], pph / 3600.0, cfg.duration_s)
         w = np.array([x.share for x in spec.walks], dtype=float)
-        idx = rng.choice(len(spec.walks), size=times.size, p=w / w.sum())
+        idx = streams["route"].choice(len(spec.walks), size=times.size, p=w / w.sum())
         for k in range(times.size):
             walk = spec.walks[int(idx[k])]
             persons.append((f"p.{k}", float(times[k]), walk.from_edge, walk.to_edge))

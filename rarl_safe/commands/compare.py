@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from rarl_safe.commands._arguments import non_negative_int, positive_int
+from rarl_safe.commands._out import add_force_argument, mark, owner, prepare_out
+
 _PROFILE_NAMES = ("smoke", "quick", "paper")
 
 
@@ -28,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         help="scenario ids (default: the profile's)")
     parser.add_argument("--demand", nargs="+", metavar="LEVEL",
                         help="demand levels low/medium/heavy (default: the profile's)")
-    parser.add_argument("--seeds", type=int, metavar="N",
+    parser.add_argument("--seeds", type=positive_int, metavar="N",
                         help="training seeds 0..N-1 (default: the profile's)")
     parser.add_argument("--shield", choices=("on", "off", "both"), default="both",
                         help="shield setting of the runs (default both)")
@@ -36,15 +39,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         help="local worker processes or a Ray cluster (default local)")
     parser.add_argument("--address", default=None,
                         help="Ray cluster address (ray.init(address=...)); default: local Ray")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="N",
                         help="CPU cores to fill with runs (local backend, and the local Ray); "
                         "default: all cores of this machine")
-    parser.add_argument("--retries", type=int, default=1,
+    parser.add_argument("--retries", type=non_negative_int, default=1,
                         help="extra attempts for a failed run before it is reported (default 1)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output directory (default compare-<profile>)")
-    parser.add_argument("--report-seed", type=int, default=0,
+    parser.add_argument("--report-seed", type=non_negative_int, default=0,
                         help="seed of the bootstrap generator of the tables (default 0)")
+    add_force_argument(parser)
     parser.set_defaults(handler=_run)
 
 
@@ -69,6 +73,9 @@ def _run(args: argparse.Namespace) -> int:
         backend=args.backend, address=args.address, max_cpus=args.workers, retries=args.retries
     )
     out = Path(args.out or f"compare-{profile.name}")
+    if (out / "sweep.json").is_file() and owner(out) is None:
+        mark(out, "compare")  # a sweep written before the output marker: ours, resumable
+    prepare_out(out, "compare", force=args.force)
     fields = profile.spec_fields()
     print(
         f"compare: profile {profile.name}, {len(fields)} runs ({len(profile.methods)} methods x "

@@ -8,6 +8,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from rarl_safe.commands._arguments import existing_file, non_negative_int
+from rarl_safe.commands._out import add_force_argument, prepare_out
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser = subparsers.add_parser(
@@ -18,15 +21,17 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "the shield what it would have done had each human been shielded, score the context "
         "recogniser against labels derived from the recorded motion, and write replay.json, "
         "report.md and PNG plots to --out.")
-    parser.add_argument("file", type=Path, help="the recording")
+    parser.add_argument("file", type=existing_file, help="the recording")
     parser.add_argument("--out", type=Path, default=Path("replay_out"),
                         help="output folder (default replay_out)")
-    parser.add_argument("--map", type=Path, default=None, dest="map_path",
+    parser.add_argument("--map", type=existing_file, default=None, dest="map_path",
                         help="Lanelet2 .osm map of an INTERACTION track file")
-    parser.add_argument("--seed", type=int, default=0, help="risk estimator seed (default 0)")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="risk estimator seed (default 0)")
     parser.add_argument("--risk-statistic", choices=("mean", "upper_quantile"),
                         default="upper_quantile",
                         help="posterior statistic the shield takes (default upper_quantile)")
+    add_force_argument(parser)
     parser.set_defaults(handler=_run)
 
 
@@ -34,6 +39,7 @@ def _run(args: argparse.Namespace) -> int:
     from rarl_safe.replay import ReplayConfig, run_replay
 
     cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
+    prepare_out(args.out, "replay", force=args.force)
     summary = run_replay(args.file, args.out, args.map_path, cfg)
     keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
     print(json.dumps({k: summary[k] for k in keys}))

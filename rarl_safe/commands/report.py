@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from rarl_safe.commands._arguments import non_negative_int, positive_int
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add the ``report`` parser."""
@@ -16,9 +18,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "95 %% bootstrap intervals over seeds) and DIR/plots/.",
     )
     parser.add_argument("dir", metavar="DIR", help="output directory of `rarl-safe compare`")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of the bootstrap generator (default 0)")
-    parser.add_argument("--n-boot", type=int, default=2000,
+    parser.add_argument("--n-boot", type=positive_int, default=2000,
                         help="bootstrap resamples (default 2000)")
     parser.add_argument("--reference", default="mappo",
                         help="reference method of the relative figures (default mappo)")
@@ -36,7 +38,9 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError(f"--n-boot must be >= 100 for a 95 % interval, got {args.n_boot}")
     out = Path(args.dir)
     if not out.is_dir():
-        raise ValueError(f"{out} is not a directory")
+        raise ValueError(f"DIR {out}: no such folder")
+    if not (out / "runs").is_dir():
+        raise ValueError(f"DIR {out}: not the output of `rarl-safe compare` (no runs/ folder)")
     summary = build_report(
         out, seed=args.seed, n_boot=args.n_boot,
         reference=(args.reference, args.reference_shield == "on"),

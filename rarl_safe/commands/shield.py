@@ -5,10 +5,15 @@ proposal passing through the risk posterior and the shield; report what happened
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from rarl_safe.commands._arguments import non_negative_int, positive_float, positive_int, share
+from rarl_safe.commands._out import add_force_argument, prepare_out
 
 DEFAULT_STEPS = 1200
 
@@ -30,16 +35,20 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         "careless (mostly full throttle), or a Python callable "
                         "module:function with signature fn(scene, rng) -> accel | "
                         "(accel, lane_change) (docs/tutorial_shield.md)")
-    p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
+    p.add_argument("--steps", type=positive_int, default=DEFAULT_STEPS,
                    help="simulation steps of 0.1 s")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--no-shield", action="store_true",
                    help="also run the same seed without the shield and report it under "
                         "'unshielded'")
-    p.add_argument("--av-share", type=float, default=0.3,
+    p.add_argument("--av-share", type=share, default=0.3,
                    help="share of the vehicles that the controller drives")
+    p.add_argument("--controller-timeout", type=positive_float, default=None, metavar="S",
+                   help="stop the run with an error when one controller call (or its reset) "
+                        "takes longer than S seconds (a stuck user controller)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/shield/SCENARIO__DEMAND__CONTROLLER__sSEED)")
+    add_force_argument(p)
     p.set_defaults(handler=run)
 
 
@@ -52,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from rarl_safe.controllers import ControllerError, make_controller
+    from rarl_safe.controllers.guarded import GuardedController
     from rarl_safe.shield import ShieldConfig
     from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield, table, write_outputs
 
@@ -60,30 +70,74 @@ def run(args: argparse.Namespace) -> int:
                               demand=args.demand, steps=args.steps, seed=args.seed,
                               av_share=args.av_share)
         # resolve the controller before SUMO starts: a bad name fails at once
-        make_controller(args.controller, ShieldConfig())
+        GuardedController(make_controller(args.controller, ShieldConfig()),
+                          args.controller_timeout)
     except (ControllerError, ValueError) as err:
         print(f"rarl-safe shield: error: {err}", file=sys.stderr)
         return 2
     out_dir = args.out if args.out is not None else _default_out(args)
+    prepare_out(out_dir, "shield", force=args.force)
     variants = [True] + ([False] if args.no_shield else [])
     results: dict[bool, dict[str, Any]] = {}
     print(f"shield: {cfg.scenario}, demand {cfg.demand}, controller {cfg.controller}, "
           f"{cfg.steps} steps, seed {cfg.seed}")
-    for shielded in variants:
-        run_cfg = ShieldRunConfig(**{**cfg.__dict__, "shielded": shielded})
-        label = "shielded" if shielded else "unshielded"
-        with tqdm(total=cfg.steps, desc=label, unit="step", file=sys.stderr,
-                  disable=not sys.stderr.isatty()) as bar:
-            try:
-                results[shielded] = run_shield(run_cfg, progress=bar.update)
-            except ControllerError as err:
-                print(f"rarl-safe shield: error: {err}", file=sys.stderr)
-                return 2
+    stop = StopRequest()
+    with stop.installed():
+        for shielded in variants:
+            if stop.requested:
+                break
+            run_cfg = ShieldRunConfig(**{**cfg.__dict__, "shielded": shielded})
+            label = "shielded" if shielded else "unshielded"
+            ctrl = GuardedController(make_controller(args.controller, ShieldConfig()),
+                                     args.controller_timeout)
+            with tqdm(total=cfg.steps, desc=label, unit="step", file=sys.stderr,
+                      disable=not sys.stderr.isatty()) as bar:
+                try:
+                    results[shielded] = run_shield(run_cfg, ctrl, progress=bar.update,
+                                                   should_stop=lambda: stop.requested)
+                except ControllerError as err:
+                    print(f"rarl-safe shield: error: {err}", file=sys.stderr)
+                    return 2
     shielded_res, unshielded_res = results[True], results.get(False)
     paths = write_outputs(out_dir, shielded_res, unshielded_res)
     print(table(shielded_res, unshielded_res))
+    if stop.requested:
+        print(f"rarl-safe shield: {stop.reason}: PARTIAL results of {shielded_res['steps']} of "
+              f"{cfg.steps} steps written (summary.json has \"partial\": true)"
+              + ("" if not args.no_shield or unshielded_res is not None
+                 else "; the unshielded run was not started"), file=sys.stderr)
     for v in shielded_res["at_fault_events"][:10]:
         print(f"  at fault (shielded): t={v['time_s']:.1f} s {v['at_fault']} [{v['rule']}] "
               f"{v['collider']} -> {v['victim']} ({v['kind']})")
     print(f"wrote {', '.join(str(p) for p in paths)}")
-    return 0
+    return 130 if stop.requested else 0
+
+
+class StopRequest:
+    """Ctrl-C or SIGTERM during the run: the first one asks the runner to stop after the current
+    step (what was run is written, marked partial); a second one interrupts at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.reason = ""
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        import signal
+
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.reason = f"interrupted ({signal.Signals(signum).name})"
+        print(f"\nrarl-safe shield: {self.reason}: stopping after this step and writing what "
+              "was run (again to stop at once, writing nothing)", file=sys.stderr)
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        import signal
+
+        previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)

@@ -6,6 +6,15 @@ import argparse
 import json
 from typing import Any
 
+from rarl_safe.commands._arguments import (
+    UsageError,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    share,
+)
+from rarl_safe.commands._out import add_force_argument, mark, owner, prepare_out
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p = subparsers.add_parser(
@@ -18,19 +27,23 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="scenario id (or toy-constrained-v0)")
     p.add_argument("--demand", default="medium", help="low, medium or heavy")
     p.add_argument("--shield", choices=("on", "off"), default="on")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=20_000, help="training environment steps")
-    p.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=3)
-    p.add_argument("--episode-s", type=float, default=60.0, help="simulated seconds per episode")
-    p.add_argument("--av-share", type=float, default=0.3)
-    p.add_argument("--workers", type=int, default=1, help="parallel SUMO processes")
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--steps", type=positive_int, default=20_000,
+                   help="training environment steps")
+    p.add_argument("--eval-every", type=positive_int, default=5_000,
+                   help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=positive_int, default=3)
+    p.add_argument("--episode-s", type=positive_float, default=60.0,
+                   help="simulated seconds per episode")
+    p.add_argument("--av-share", type=share, default=0.3)
+    p.add_argument("--workers", type=positive_int, default=1, help="parallel SUMO processes")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="method config override (VALUE parsed as JSON, else a string); "
                         "nested keys with dots, e.g. lagrange.mode=pid")
     p.add_argument("--out", default="runs", help="directory of the run directories")
     p.add_argument("--no-resume", action="store_true", help="start over even if a checkpoint "
                                                              "or result exists")
+    add_force_argument(p)
     p.set_defaults(handler=_train)
 
 
@@ -39,7 +52,7 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key:
-            raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
+            raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
         try:
             value: Any = json.loads(raw)
         except json.JSONDecodeError:
@@ -55,7 +68,7 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from rarl_safe.learners.run import RunSpec, train_run
+    from rarl_safe.learners.run import CHECKPOINT, RunSpec, train_run
 
     spec = RunSpec(method=args.method, scenario=args.scenario, demand=args.demand,
                    shield=args.shield == "on", seed=args.seed, total_env_steps=args.steps,
@@ -63,6 +76,10 @@ def _train(args: argparse.Namespace) -> int:
                    episode_s=args.episode_s, av_share=args.av_share, n_workers=args.workers,
                    config_overrides=parse_overrides(args.set))
     run_dir = Path(args.out) / spec.run_id()
+    legacy = (run_dir / CHECKPOINT).exists() or (run_dir / "result.json").exists()
+    if legacy and owner(run_dir) is None:
+        mark(run_dir, "train")  # a run written before the output marker: ours, resumable
+    prepare_out(run_dir, "train", force=args.force)
     print(f"run {spec.run_id()} -> {run_dir}")
 
     def progress(p: dict[str, Any]) -> None:

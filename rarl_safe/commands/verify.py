@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from rarl_safe.commands._arguments import existing_file, positive_float
+from rarl_safe.commands._out import add_force_argument, prepare_out
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add the ``verify`` subcommand."""
@@ -21,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     parser.add_argument(
         "--config",
-        type=Path,
+        type=existing_file,
         default=None,
         help="TOML file whose keys are ShieldConfig's field names ([risk] table for the "
         "RiskSchedule); unknown keys are rejected (default: ShieldConfig())",
@@ -33,7 +36,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="report folder (default %(default)s)",
     )
     parser.add_argument(
-        "--timeout", type=float, default=None, help="z3 seconds per lemma (default 30)"
+        "--timeout", type=positive_float, default=None,
+        help="z3 seconds per lemma (default 30)"
     )
     parser.add_argument(
         "--lemma",
@@ -48,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="build the configuration WITHOUT the ShieldConfig validators, to see which lemma "
         "a deliberately unsafe configuration breaks (verification only)",
     )
+    add_force_argument(parser)
     parser.set_defaults(handler=_run)
 
 
@@ -82,6 +87,7 @@ def _run(args: argparse.Namespace) -> int:
     if not timeout > 0.0:
         raise ValueError(f"--timeout must be positive, got {args.timeout}")
     cfg = load_config(args.config, unchecked=args.unchecked)
+    prepare_out(args.out, "verify", force=args.force)
     only = tuple(args.lemma) if args.lemma else None
     report = verify_config(cfg, timeout, only=only)
     json_path, md_path = write_report(report, args.out)

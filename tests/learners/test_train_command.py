@@ -16,7 +16,7 @@ def test_parse_overrides() -> None:
                             "hidden_sizes=[16, 16]"]) == {
         "rollout_steps": 32, "lagrange": {"mode": "pid"}, "learn_from": "proposed",
         "hidden_sizes": [16, 16]}
-    with pytest.raises(SystemExit):
+    with pytest.raises(ValueError, match="KEY=VALUE"):
         parse_overrides(["rollout_steps"])
 
 

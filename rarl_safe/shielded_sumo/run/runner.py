@@ -57,10 +57,13 @@ def _latency(ms: list[float]) -> dict[str, float | None]:
 
 
 def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
-               progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+               progress: Callable[[int], None] | None = None,
+               should_stop: Callable[[], bool] | None = None) -> dict[str, Any]:
     """Run ``cfg``; return the metrics (module docstring), ``step_rows`` (one list per step,
     :data:`STEP_COLUMNS`) and the at-fault collision verdicts. ``progress(k)`` is called
-    after every ``k`` steps run."""
+    after every ``k`` steps run. When ``should_stop()`` turns true (checked before each step:
+    Ctrl-C or SIGTERM in ``rarl-safe shield``) the run ends there and its metrics cover the
+    steps run: ``steps`` counts them and ``partial`` is true (``steps_requested`` the asked)."""
     seeds = np.random.SeedSequence(cfg.seed).spawn(3)
     world_rng, ctrl_rng, risk_rng = (np.random.default_rng(s) for s in seeds)
     start = time.perf_counter()
@@ -85,6 +88,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         delta_sum = speed_sum = 0.0
         seen = at_fault = 0
         for step in range(cfg.steps):
+            if should_stop is not None and should_stop():
+                break
             accel, lc = check_proposal(ctrl.name, sc, ctrl(sc))
             accel = np.clip(accel, lo, hi)
             lc = np.where(road_allows(filt.adapter.allowed(sc), lc), lc, 0)
@@ -140,7 +145,9 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
     verdicts = [v for v in judge.verdicts if v["at_fault"] is not None]
     return {
         "config": asdict(cfg),
-        "steps": cfg.steps,
+        "steps": len(rows),
+        "steps_requested": cfg.steps,
+        "partial": len(rows) < cfg.steps,
         "simulated_s": sim_s,
         "controlled_vehicle_steps": veh_steps,
         "collisions_total": counts["total"],
