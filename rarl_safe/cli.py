@@ -142,7 +142,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rarl-safe`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:  # reported by the subcommand's parser, so that the message names it
+            sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+            sub.choices[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
+    except SystemExit as exit_info:  # --help exits 0 as usual; bad arguments return 2
+        if exit_info.code in (0, None):
+            raise
+        return int(exit_info.code) if isinstance(exit_info.code, int) else 2
     args.argv = list(sys.argv[1:] if argv is None else argv)  # what was asked: records name it
     return run_handler(args.command, args.handler, args)  # bad input: one line, exit 2
 

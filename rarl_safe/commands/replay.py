@@ -31,8 +31,22 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument("--risk-statistic", choices=("mean", "upper_quantile"),
                         default="upper_quantile",
                         help="posterior statistic the shield takes (default upper_quantile)")
+    parser.add_argument("--units", type=_units, default=None, metavar="QUANTITY=UNIT[,...]",
+                        help="units of a file that are not its format's, e.g. "
+                             "length=m,speed=m/s,accel=m/s2 for an NGSIM-format export in SI; "
+                             "quantities length, speed, accel; units m ft cm km, m/s ft/s km/h "
+                             "mph, m/s2 ft/s2 (docs/replay.md)")
     add_force_argument(parser)
     parser.set_defaults(handler=_run)
+
+
+def _units(text: str) -> dict[str, str]:
+    from scenarios.replay.table import parse_units
+
+    try:
+        return parse_units(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -40,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
     prepare_out(args.out, "replay", force=args.force)
-    summary = run_replay(args.file, args.out, args.map_path, cfg)
+    summary = run_replay(args.file, args.out, args.map_path, cfg, units=args.units)
     keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
     print(json.dumps({k: summary[k] for k in keys}))
     ctx = summary["context"]

@@ -13,12 +13,14 @@ from scenarios.replay import load_recording
 
 
 def run_replay(path: Path | str, out: Path | str, map_path: Path | str | None = None,
-               cfg: ReplayConfig | None = None) -> dict[str, Any]:
+               cfg: ReplayConfig | None = None,
+               units: dict[str, str] | None = None) -> dict[str, Any]:
     """Load ``path`` (format detected; ``map_path``: an INTERACTION track file's Lanelet2
-    map), replay it and write replay.json, report.md and the plots into ``out``; returns the
-    content of replay.json."""
+    map; ``units``: quantity -> unit where the file's differ from its format's), replay it and
+    write replay.json, report.md and the plots into ``out``; returns the content of
+    replay.json."""
     cfg = cfg or ReplayConfig()
-    table, lane_map, fmt = load_recording(path, map_path)
+    table, lane_map, fmt = load_recording(path, map_path, units)
     samples, scenes, extra = replay(table, lane_map, cfg)
     summary = summarise(table, samples, cfg, fmt, extra)
     if map_path is not None:

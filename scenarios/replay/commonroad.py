@@ -1,5 +1,7 @@
 """CommonRoad scenario XML (2018b and 2020a) to :class:`Trajectories` and lanelet polygons,
-with the standard library's ``xml.etree`` (no commonroad-io needed).
+parsed with ``defusedxml`` (entity expansion refused, :mod:`scenarios.replay.safe_xml`; no
+commonroad-io needed). Quantities are SI by the format; ``units`` overrides the speeds' and
+accelerations'.
 
 Dynamic obstacles are ``<dynamicObstacle>`` (2020a) or ``<obstacle>`` with
 ``<role>dynamic</role>`` (2018b); their initial state and trajectory states give position
@@ -17,14 +19,23 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from scenarios.replay import safe_xml
 from scenarios.replay.lanemap import Lanelet, LaneMap
 from scenarios.replay.table import (
     ReplayFormatError,
     Trajectories,
+    check_plausible,
     check_speed_units,
     check_time_order,
     sorted_table,
+    unit_factors,
 )
+
+#: The units of the CommonRoad format that ``units`` may override (positions, sizes and the
+#: lanelet map are metres by the format, and one map serves every obstacle).
+COMMONROAD_UNITS = {"speed": "m/s", "accel": "m/s2"}
+_PLAUSIBLE_COLUMNS = {"length_m": "shape/rectangle/length", "width_m": "shape/rectangle/width",
+                      "speed_mps": "velocity/exact", "accel_mps2": "acceleration/exact"}
 
 FloatArray = NDArray[np.float64]
 
@@ -89,13 +100,13 @@ def scenario_type(tags: tuple[str, ...], benchmark_id: str = "") -> str:
     return NGSIM_SITES.get(site, "other")
 
 
-def load_commonroad(path: Path | str) -> tuple[Trajectories, LaneMap]:
-    """Read one scenario file: its trajectories and its lane map."""
+def load_commonroad(path: Path | str, units: dict[str, str] | None = None
+                    ) -> tuple[Trajectories, LaneMap]:
+    """Read one scenario file: its trajectories and its lane map (``units``: quantity ->
+    unit, :data:`scenarios.replay.table.UNITS`, for a file not in SI)."""
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as err:
-        raise ReplayFormatError(f"{path}: not well-formed XML ({err})") from None
+    unit, factor = unit_factors(COMMONROAD_UNITS, units)
+    root = safe_xml.parse(path)
     if root.tag != "commonRoad":
         raise ReplayFormatError(f"{path}: root element is <{root.tag}>, expected <commonRoad>")
     try:
@@ -167,5 +178,15 @@ def load_commonroad(path: Path | str) -> tuple[Trajectories, LaneMap]:
     table = sorted_table(rows, dt_s=dt_s, source=str(path), scenario_type=kind_of_road,
                          tags=tags, dropped=dropped, id_column="obstacle id",
                          step_column="time/exact")
-    check_speed_units(table, "velocity/exact", "m/s")
+    if factor != {q: 1.0 for q in factor}:
+        table = _scaled(table, factor)
+    check_plausible(table, _PLAUSIBLE_COLUMNS, {**unit, "length": "m"})
+    check_speed_units(table, "velocity/exact", unit["speed"])
     return table, lane_map
+
+
+def _scaled(t: Trajectories, factor: dict[str, float]) -> Trajectories:
+    from dataclasses import replace
+
+    return replace(t, speed_mps=t.speed_mps * factor["speed"],
+                   accel_mps2=t.accel_mps2 * factor["accel"])

@@ -23,7 +23,7 @@ def detect_format(path: Path) -> str:
     """"commonroad" (XML with a <commonRoad> root), "ngsim" or "interaction" (CSV, by the
     header's columns)."""
     with path.open("rb") as fh:
-        head = fh.read(4096).decode("utf-8", errors="replace")
+        head = fh.read(4096).decode("utf-8-sig", errors="replace")  # a byte-order mark is fine
     if head.lstrip().startswith("<"):
         if "<commonRoad" in head:
             return "commonroad"
@@ -39,10 +39,12 @@ def detect_format(path: Path) -> str:
         f"INTERACTION columns {list(INTERACTION_COLUMNS)}")
 
 
-def load_recording(path: Path | str, map_path: Path | str | None = None
+def load_recording(path: Path | str, map_path: Path | str | None = None,
+                   units: dict[str, str] | None = None
                    ) -> tuple[Trajectories, LaneMap | None, str]:
     """(table, lane map or None, format) of any supported recording; an INTERACTION track
-    file takes its Lanelet2 map from ``map_path``."""
+    file takes its Lanelet2 map from ``map_path``; ``units`` (quantity -> unit,
+    :data:`scenarios.replay.table.UNITS`) for a file whose units differ from its format's."""
     path = Path(path)
     if not path.is_file():
         raise ReplayFormatError(f"{path}: no such file")
@@ -51,17 +53,17 @@ def load_recording(path: Path | str, map_path: Path | str | None = None
         if map_path is not None:
             raise ReplayFormatError(f"{path}: a CommonRoad file carries its own lanelet map; "
                                     "--map applies to INTERACTION track files")
-        table, lane_map = load_commonroad(path)
+        table, lane_map = load_commonroad(path, units)
         return table, lane_map, kind
     if kind == "ngsim":
         if map_path is not None:
             raise ReplayFormatError(f"{path}: NGSIM CSV lanes come from Lane_ID; --map applies "
                                     "to INTERACTION track files")
-        return load_ngsim_csv(path), None, kind
+        return load_ngsim_csv(path, units=units), None, kind
     if map_path is not None and not Path(map_path).is_file():
         raise ReplayFormatError(f"{map_path}: no such map file")
     osm = load_lanelet2_osm(map_path) if map_path is not None else None
-    return load_interaction_csv(path, osm), osm, kind
+    return load_interaction_csv(path, osm, units=units), osm, kind
 
 
 def shipped_data() -> Path:

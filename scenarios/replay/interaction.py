@@ -17,21 +17,24 @@ from __future__ import annotations
 
 import csv
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from scenarios.replay import safe_xml
 from scenarios.replay.lanemap import Lanelet, LaneMap
 from scenarios.replay.table import (
     ReplayFormatError,
     Trajectories,
+    check_plausible,
     check_speed_units,
     check_time_order,
+    csv_header,
     csv_records,
     sorted_table,
+    unit_factors,
     vehicle_order,
 )
 
@@ -41,6 +44,9 @@ INTERACTION_COLUMNS: tuple[str, ...] = (
     "length", "width")
 VEHICLE_TYPES = ("car", "truck", "bus", "van")
 FRAME_MS = 100
+#: The units of the INTERACTION format (timestamps are milliseconds whatever ``units`` says).
+INTERACTION_UNITS = {"length": "m", "speed": "m/s"}
+_PLAUSIBLE_COLUMNS = {"length_m": "length", "width_m": "width", "speed_mps": "vx/vy"}
 _A, _F, _K0 = 6378137.0, 1.0 / 298.257223563, 0.9996  # WGS84, UTM scale
 
 
@@ -71,10 +77,7 @@ def load_lanelet2_osm(path: Path | str, origin_deg: tuple[float, float] = (0.0, 
                       ) -> LaneMap:
     """Lanelets of a Lanelet2 OSM file in the local frame of the INTERACTION recordings."""
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as err:
-        raise ReplayFormatError(f"{path}: not well-formed XML ({err})") from None
+    root = safe_xml.parse(path)
     if root.tag != "osm":
         raise ReplayFormatError(f"{path}: root element is <{root.tag}>, expected <osm>")
     zone = math.floor((origin_deg[1] + 180.0) / 6.0) + 1
@@ -138,12 +141,17 @@ def load_lanelet2_osm(path: Path | str, origin_deg: tuple[float, float] = (0.0, 
 
 
 def load_interaction_csv(path: Path | str, lane_map: LaneMap | None = None,
-                         scenario_type: str = "") -> Trajectories:
-    """Read one INTERACTION track file; with ``lane_map`` each state gets its lanelet."""
+                         scenario_type: str = "", units: dict[str, str] | None = None
+                         ) -> Trajectories:
+    """Read one INTERACTION track file; with ``lane_map`` each state gets its lanelet;
+    ``units`` (quantity -> unit, :data:`scenarios.replay.table.UNITS`) for a file whose
+    lengths or speeds are not in m and m/s."""
     path = Path(path)
-    with path.open(newline="") as fh:
+    unit, factor = unit_factors(INTERACTION_UNITS, units)
+    to_m, to_mps = factor["length"], factor["speed"]
+    with path.open(newline="", encoding="utf-8-sig") as fh:
         reader = csv.reader(fh)
-        header = [h.strip() for h in next(reader, [])]
+        header = csv_header(path, reader) or []
         if not header:
             raise ReplayFormatError(f"{path}: row 1: empty file, expected the INTERACTION "
                                     "header")
@@ -183,23 +191,19 @@ def load_interaction_csv(path: Path | str, lane_map: LaneMap | None = None,
                 raise ReplayFormatError(f"{path}: row {line}, column frame_id: {frame:g} does "
                                         f"not match timestamp_ms {ms:g} (frame = ms / "
                                         f"{FRAME_MS})")
-            for c in ("length", "width"):
-                if not 0.0 < v[c] <= 30.0:
-                    raise ReplayFormatError(f"{path}: row {line}, column {c}: {v[c]:g} is not a "
-                                            "vehicle size in m (wrong units?)")
             tid = record[col["track_id"]].strip()
             lines, times = by_track.setdefault(tid, ([], []))
             lines.append(line)
             times.append(ms)
             rows["vehicle_id"].append(tid)
             rows["step"].append(step)
-            rows["x_m"].append(v["x"])
-            rows["y_m"].append(v["y"])
+            rows["x_m"].append(v["x"] * to_m)
+            rows["y_m"].append(v["y"] * to_m)
             rows["heading_rad"].append(v["psi_rad"])
-            rows["speed_mps"].append(math.hypot(v["vx"], v["vy"]))
+            rows["speed_mps"].append(math.hypot(v["vx"], v["vy"]) * to_mps)
             rows["accel_mps2"].append(0.0)
-            rows["length_m"].append(v["length"])
-            rows["width_m"].append(v["width"])
+            rows["length_m"].append(v["length"] * to_m)
+            rows["width_m"].append(v["width"] * to_m)
             rows["lane"].append("")
             rows["source_row"].append(line)
     if not rows["step"]:
@@ -213,7 +217,8 @@ def load_interaction_csv(path: Path | str, lane_map: LaneMap | None = None,
     table = sorted_table(rows, dt_s=FRAME_MS / 1000.0, source=str(path),
                          scenario_type=scenario_type or "INTERACTION", dropped=dropped,
                          id_column="track_id", step_column="timestamp_ms")
-    check_speed_units(table, "vx/vy", "m/s")
+    check_plausible(table, _PLAUSIBLE_COLUMNS, unit)  # accelerations are derived: not checked
+    check_speed_units(table, "vx/vy", unit["speed"])
     return _with_accel(table)
 
 

@@ -1,10 +1,11 @@
 """Raw NGSIM trajectory CSV (the 25-column US DOT / data.gov schema) to :class:`Trajectories`.
 
 Local_X (lateral), Local_Y (along the road), v_length, v_Width are feet; v_Vel ft/s, v_Acc
-ft/s^2; converted to SI. Local_X/Local_Y are the *front centre* of the vehicle (NGSIM data
-dictionary); the table holds rectangle centres, so half a length is taken off along the
-heading. Time comes from Frame_ID (0.1 s steps; Global_Time is not a usable epoch in the public
-exports). Rows may come in any order. NGSIM gives no heading: it is taken from each
+ft/s^2; converted to SI (``units`` overrides them for exports in other units, e.g.
+``{"length": "m", "speed": "m/s", "accel": "m/s2"}``). Local_X/Local_Y are the *front
+centre* of the vehicle (NGSIM data dictionary); the table holds rectangle centres, so half a
+length is taken off along the heading. Time comes from Frame_ID (0.1 s steps; Global_Time is
+not a usable epoch in the public exports). Rows may come in any order. NGSIM gives no heading: it is taken from each
 vehicle's successive positions (the road direction, +Local_Y, for a vehicle's first state or
 while it stands). Preceding gives the recorded leader (0 = none); Lane_ID the lane.
 
@@ -28,9 +29,12 @@ import numpy as np
 from scenarios.replay.table import (
     ReplayFormatError,
     Trajectories,
+    check_plausible,
     check_speed_units,
+    csv_header,
     csv_records,
     sorted_table,
+    unit_factors,
     vehicle_order,
 )
 
@@ -43,10 +47,15 @@ NGSIM_COLUMNS: tuple[str, ...] = (
     "Space_Headway", "Time_Headway", "Location")
 _NEEDED = ("Vehicle_ID", "Frame_ID", "Global_Time", "Local_X", "Local_Y", "v_length", "v_Width",
            "v_Vel", "v_Acc", "Lane_ID", "Preceding")
-#: Largest plausible v_Vel [ft/s] (about 136 km/h); above it the column is not ft/s.
+#: Largest plausible v_Vel [ft/s] (about 136 km/h): NGSIM's sites are urban streets and
+#: freeways; above it the column is not ft/s.
 MAX_SPEED_FPS = 125.0
 #: Largest plausible v_length [ft]: NGSIM's longest trucks are about 76 ft.
 MAX_LENGTH_FT = 90.0
+#: The units of the NGSIM data dictionary.
+NGSIM_UNITS = {"length": "ft", "speed": "ft/s", "accel": "ft/s2"}
+_PLAUSIBLE_COLUMNS = {"length_m": "v_length", "width_m": "v_Width", "speed_mps": "v_Vel",
+                      "accel_mps2": "v_Acc"}
 
 
 def _number(path: Path, line: int, column: str, text: str) -> float:
@@ -67,16 +76,19 @@ def _integer(path: Path, line: int, column: str, value: float) -> int:
     return int(value)
 
 
-def load_ngsim_csv(path: Path | str, scenario_type: str = "") -> Trajectories:
+def load_ngsim_csv(path: Path | str, scenario_type: str = "",
+                   units: dict[str, str] | None = None) -> Trajectories:
     """Read one NGSIM CSV; ``scenario_type`` defaults to "urban arterial (<Location>)" or
-    "freeway (<Location>)" for us-101 / i-80."""
+    "freeway (<Location>)" for us-101 / i-80; ``units`` (quantity -> unit, see
+    :data:`scenarios.replay.table.UNITS`) for a file not in NGSIM's feet."""
     path = Path(path)
-    with path.open(newline="") as fh:
+    unit, factor = unit_factors(NGSIM_UNITS, units)
+    to_m, to_mps, to_mps2 = factor["length"], factor["speed"], factor["accel"]
+    with path.open(newline="", encoding="utf-8-sig") as fh:
         reader = csv.reader(fh)
-        header = next(reader, None)
+        header = csv_header(path, reader)
         if header is None:
             raise ReplayFormatError(f"{path}: row 1: empty file, expected the NGSIM header")
-        header = [h.strip() for h in header]
         missing = [c for c in NGSIM_COLUMNS if c not in header]
         if missing:
             raise ReplayFormatError(f"{path}: row 1 (header): missing column(s) {missing}")
@@ -91,25 +103,16 @@ def load_ngsim_csv(path: Path | str, scenario_type: str = "") -> Trajectories:
             v = {c: _number(path, line, c, record[where[c]]) for c in _NEEDED}
             frame = _integer(path, line, "Frame_ID", v["Frame_ID"])
             vid = _integer(path, line, "Vehicle_ID", v["Vehicle_ID"])
-            if not 0.0 <= v["v_Vel"] <= MAX_SPEED_FPS:
-                raise ReplayFormatError(
-                    f"{path}: row {line}, column v_Vel: {v['v_Vel']:g} is not a speed in ft/s "
-                    f"(0 to {MAX_SPEED_FPS:g}; wrong units?)")
-            for col in ("v_length", "v_Width"):
-                if not 0.0 < v[col] <= MAX_LENGTH_FT:
-                    raise ReplayFormatError(
-                        f"{path}: row {line}, column {col}: {v[col]:g} is not a vehicle size "
-                        f"in feet (0 to {MAX_LENGTH_FT:g}; wrong units?)")
             rows["vehicle_id"].append(str(vid))
             offsets.append(round(v["Global_Time"] - 100.0 * frame))
             rows["step"].append(frame)
-            rows["x_m"].append(v["Local_X"] * FEET_M)
-            rows["y_m"].append(v["Local_Y"] * FEET_M)
+            rows["x_m"].append(v["Local_X"] * to_m)
+            rows["y_m"].append(v["Local_Y"] * to_m)
             rows["heading_rad"].append(0.0)
-            rows["speed_mps"].append(v["v_Vel"] * FEET_M)
-            rows["accel_mps2"].append(v["v_Acc"] * FEET_M)
-            rows["length_m"].append(v["v_length"] * FEET_M)
-            rows["width_m"].append(v["v_Width"] * FEET_M)
+            rows["speed_mps"].append(v["v_Vel"] * to_mps)
+            rows["accel_mps2"].append(v["v_Acc"] * to_mps2)
+            rows["length_m"].append(v["v_length"] * to_m)
+            rows["width_m"].append(v["v_Width"] * to_m)
             rows["lane"].append(str(_integer(path, line, "Lane_ID", v["Lane_ID"])))
             rows["leader_id"].append(_integer(path, line, "Preceding", v["Preceding"]))
             rows["source_row"].append(line)
@@ -131,7 +134,10 @@ def load_ngsim_csv(path: Path | str, scenario_type: str = "") -> Trajectories:
                              else f"urban arterial ({where_name})")
     table = sorted_table(rows, dt_s=NGSIM_DT_S, source=str(path), scenario_type=kind,
                          dropped=dropped, id_column="Vehicle_ID", step_column="Frame_ID")
-    check_speed_units(table, "v_Vel", "ft/s")
+    check_plausible(table, _PLAUSIBLE_COLUMNS, unit,
+                    {"speed_mps": (0.0, MAX_SPEED_FPS * FEET_M),
+                     "length_m": (0.0, MAX_LENGTH_FT * FEET_M)})
+    check_speed_units(table, "v_Vel", unit["speed"])
     return _front_to_centre(_with_heading(table))
 
 

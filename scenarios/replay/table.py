@@ -3,6 +3,7 @@ every loader shares (duplicates, time order, units)."""
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -25,12 +26,48 @@ class ReplayFormatError(ValueError):
     column (or field)."""
 
 
+#: Longest CSV field accepted [characters] (the csv module's default limit): a longer one is
+#: not a number of a trajectory file (a binary file, or an unclosed quote swallowing lines).
+MAX_FIELD_CHARS = 131_072
+
+
+def csv_header(path: object, reader: Iterator[list[str]]) -> list[str] | None:
+    """Row 1 of a CSV file (stripped cells; a UTF-8 byte-order mark is dropped by opening
+    with ``utf-8-sig``), None when the file is empty; unreadable text is an error naming the
+    file and row."""
+    try:
+        header = next(reader, None)
+    except (csv.Error, UnicodeDecodeError) as err:
+        raise ReplayFormatError(f"{path}: row 1: {_csv_problem(err)}") from None
+    return None if header is None else [h.strip() for h in header]
+
+
+def _csv_problem(err: Exception) -> str:
+    if isinstance(err, UnicodeDecodeError):
+        return f"not UTF-8 text (byte {err.start} of the read block: {err.reason})"
+    text = str(err)
+    if "field larger than field limit" in text:
+        return (f"a field longer than {MAX_FIELD_CHARS} characters (not a trajectory file, or "
+                "an unclosed quote)")
+    return f"not readable as CSV ({text})"
+
+
 def csv_records(path: object, reader: Iterable[list[str]], n_columns: int,
                 dropped: dict[str, int]) -> Iterator[tuple[int, list[str]]]:
     """``(row number, record)`` of a CSV body after its header (row 1): blank lines are
     counted in ``dropped["blank line"]``, a record whose column count differs from the
-    header's is an error naming the row."""
-    for line, record in enumerate(reader, start=2):
+    header's is an error naming the row, and so is an oversized field or text that is not
+    UTF-8."""
+    records = iter(reader)
+    line = 1
+    while True:
+        line += 1
+        try:
+            record = next(records)
+        except StopIteration:
+            return
+        except (csv.Error, UnicodeDecodeError) as err:
+            raise ReplayFormatError(f"{path}: row {line}: {_csv_problem(err)}") from None
         if not record or not any(cell.strip() for cell in record):
             dropped["blank line"] = dropped.get("blank line", 0) + 1
             continue
@@ -207,3 +244,81 @@ def check_time_order(source: str, what: str, lines: list[int], times: list[float
             raise ReplayFormatError(
                 f"{source}: row {lines[k]}, column {column}: {what}'s time {times[k]:g} does "
                 f"not increase (row {lines[k - 1]} has {times[k - 1]:g}): non-monotone time")
+
+
+# ------------------------------------------------------------------ units and plausibility
+#: Units a file may give each quantity in (``--units``), with their factor to SI.
+UNITS: dict[str, dict[str, float]] = {
+    "length": {"m": 1.0, "ft": 0.3048, "cm": 0.01, "km": 1000.0},
+    "speed": {"m/s": 1.0, "ft/s": 0.3048, "km/h": 1.0 / 3.6, "mph": 0.44704},
+    "accel": {"m/s2": 1.0, "ft/s2": 0.3048},
+}
+#: Plausible magnitudes of a road vehicle's recorded state (SI, both ends included except a
+#: size of 0): outside them the file is broken or not in the units it is read in.
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "length_m": (0.0, 30.0), "width_m": (0.0, 5.0), "speed_mps": (0.0, 70.0),
+    "accel_mps2": (-15.0, 15.0),
+}
+_QUANTITY_OF = {"length_m": "length", "width_m": "length", "speed_mps": "speed",
+                "accel_mps2": "accel"}
+_WHAT = {"length_m": "vehicle length", "width_m": "vehicle width", "speed_mps": "speed",
+         "accel_mps2": "acceleration"}
+
+
+def parse_units(text: str) -> dict[str, str]:
+    """``"length=m,speed=km/h"`` -> ``{"length": "m", "speed": "km/h"}``; a quantity or unit
+    not in :data:`UNITS` is a ``ValueError`` listing the valid ones."""
+    out: dict[str, str] = {}
+    for item in (p.strip() for p in text.split(",") if p.strip()):
+        quantity, sep, unit = (s.strip() for s in item.partition("="))
+        if not sep or quantity not in UNITS:
+            raise ValueError(f"--units {text!r}: {item!r} is not QUANTITY=UNIT with QUANTITY one "
+                             f"of {sorted(UNITS)}")
+        if unit not in UNITS[quantity]:
+            raise ValueError(f"--units {text!r}: unit {unit!r} of {quantity} is not one of "
+                             f"{list(UNITS[quantity])}")
+        out[quantity] = unit
+    return out
+
+
+def unit_factors(defaults: Mapping[str, str], units: Mapping[str, str] | None
+                 ) -> tuple[dict[str, str], dict[str, float]]:
+    """(unit, factor to SI) of each quantity: the format's ``defaults`` with ``units`` over
+    them."""
+    for quantity in dict(units or {}):
+        if quantity not in defaults:
+            raise ValueError(f"--units {quantity}=...: the format has no {quantity} to give in "
+                             f"other units (its quantities: {', '.join(defaults)})")
+    names = {**defaults, **dict(units or {})}
+    for quantity, unit in names.items():
+        if unit not in UNITS.get(quantity, {}):
+            raise ValueError(f"unit {unit!r} of {quantity} is not one of "
+                             f"{list(UNITS.get(quantity, {}))}")
+    return names, {q: UNITS[q][u] for q, u in names.items()}
+
+
+def check_plausible(t: Trajectories, columns: Mapping[str, str], units: Mapping[str, str],
+                    limits: Mapping[str, tuple[float, float]] | None = None) -> None:
+    """Every length, width, speed and acceleration of ``t`` (the fields named in ``columns``,
+    field -> the file's column) within :data:`PLAUSIBLE` (``limits`` override it per field);
+    else :class:`ReplayFormatError` naming the file, the first row (in file order), the column
+    and the value in the file's unit."""
+    bounds = {**PLAUSIBLE, **dict(limits or {})}
+    for field_name, column in columns.items():
+        values = np.asarray(getattr(t, field_name), dtype=float)
+        lo, hi = bounds[field_name]
+        size = field_name in ("length_m", "width_m")
+        bad = ~((values > lo) if size else (values >= lo)) | (values > hi)
+        if not bad.any():
+            continue
+        rows = np.flatnonzero(bad)
+        order = t.source_row[rows] if t.source_row is not None else rows
+        row = int(rows[np.argmin(order)])
+        quantity = _QUANTITY_OF[field_name]
+        unit = units[quantity]
+        factor = UNITS[quantity][unit]
+        raise ReplayFormatError(
+            f"{t.source}: {t.row_name(row)}, column {column}: {values[row] / factor:g} {unit} "
+            f"is not a plausible {_WHAT[field_name]} ({lo / factor:g} to {hi / factor:g} "
+            f"{unit}); wrong units? (--units {quantity}=UNIT, UNIT one of "
+            f"{', '.join(UNITS[quantity])})")

@@ -28,9 +28,12 @@ def test_unknown_values_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert main(["compare", "--scenarios", "mars-v0", "--out", str(tmp_path)]) == 2
     assert "mars-v0" in capsys.readouterr().err
     assert main(["compare", "--seeds", "0", "--out", str(tmp_path)]) == 2
-    assert "--seeds must be >= 1" in capsys.readouterr().err
+    assert "argument --seeds: '0': must be an integer >= 1" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "nowhere")]) == 2
-    assert "is not a directory" in capsys.readouterr().err
+    assert "no such folder" in capsys.readouterr().err
+    assert main(["report", str(tmp_path)]) == 2
+    assert "no runs/ folder" in capsys.readouterr().err
+    (tmp_path / "runs").mkdir()
     assert main(["report", str(tmp_path)]) == 2
     assert "no finished runs" in capsys.readouterr().err
 

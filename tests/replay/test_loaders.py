@@ -102,9 +102,9 @@ def test_ngsim_lanes_give_target_lane_neighbours(tmp_path: Path) -> None:
     (lambda r: r.pop(), "row 3: 24 columns, header has 25"),
     (lambda r: r.__setitem__(NGSIM_COLUMNS.index("Local_Y"), "nan"), "column Local_Y"),
     (lambda r: r.__setitem__(NGSIM_COLUMNS.index("v_Vel"), "300"),
-     "row 3, column v_Vel: 300 is not a speed in ft/s"),
+     "row 3, column v_Vel: 300 ft/s is not a plausible speed (0 to 125 ft/s)"),
     (lambda r: r.__setitem__(NGSIM_COLUMNS.index("v_length"), "150"),
-     "row 3, column v_length: 150 is not a vehicle size in feet"),
+     "row 3, column v_length: 150 ft is not a plausible vehicle length (0 to 90 ft)"),
 ])
 def test_ngsim_errors_name_file_row_and_column(tmp_path: Path,
                                                mutate: Callable[[list[str]], object],
