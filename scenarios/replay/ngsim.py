@@ -1,11 +1,11 @@
 """Raw NGSIM trajectory CSV (the 25-column US DOT / data.gov schema) to :class:`Trajectories`.
 
 Local_X (lateral), Local_Y (along the road), v_length, v_Width are feet; v_Vel ft/s, v_Acc
-ft/s^2; converted to SI (``units`` overrides them for exports in other units, e.g.
-``{"length": "m", "speed": "m/s", "accel": "m/s2"}``). Local_X/Local_Y are the *front
-centre* of the vehicle (NGSIM data dictionary); the table holds rectangle centres, so half a
-length is taken off along the heading. Time comes from Frame_ID (0.1 s steps; Global_Time is
-not a usable epoch in the public exports). Rows may come in any order. NGSIM gives no heading: it is taken from each
+ft/s^2; converted to SI (``units`` overrides them for exports in other units, e.g. ``{"length":
+"m", "speed": "m/s", "accel": "m/s2"}``). Local_X/Local_Y are the *front centre* of the vehicle
+(NGSIM data dictionary); the table holds rectangle centres, so half a length is taken off along
+the heading. Time comes from Frame_ID (0.1 s steps; Global_Time is not a usable epoch in the
+public exports). Rows may come in any order. NGSIM gives no heading: it is taken from each
 vehicle's successive positions (the road direction, +Local_Y, for a vehicle's first state or
 while it stands). Preceding gives the recorded leader (0 = none); Lane_ID the lane.
 
