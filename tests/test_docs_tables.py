@@ -1,0 +1,53 @@
+"""The measured tables and figures of docs/ match the committed result files they are rendered
+from (docs/tables.py): a refit, a rerun or a hand edit that changes one without the other
+fails here."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+from pathlib import Path
+from types import ModuleType
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tables() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("docs_tables", ROOT / "docs" / "tables.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_docs_tables_match_their_sources() -> None:
+    stale = tables().run(ROOT, check=True)
+    assert not stale, "run `python docs/tables.py`: " + "; ".join(stale)
+
+
+def test_every_renderer_is_used_and_every_block_has_one() -> None:
+    t = tables()
+    text = "".join(p.read_text(encoding="utf-8") for p in (ROOT / "docs").rglob("*.md"))
+    used = {m["name"] for m in t.BLOCK.finditer(text)}
+    assert used == set(t.TABLES), (used ^ set(t.TABLES))
+    assert len(list(t.VALUE.finditer(text))) >= 10
+
+
+def test_a_changed_source_is_caught(tmp_path: Path) -> None:
+    t = tables()
+    for rel in ("docs/replay.md", "docs/shield.md", "benchmarks/results/shield_latency.json"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / rel, tmp_path / rel)
+    shutil.copytree(ROOT / "docs/results/replay", tmp_path / "docs/results/replay")
+    assert t.run(tmp_path, check=True) == []
+    lanker = tmp_path / "docs/results/replay/lanker.json"
+    data = json.loads(lanker.read_text())
+    data["context"]["accuracy"] = 0.5  # as after a refit of the recogniser
+    lanker.write_text(json.dumps(data))
+    stale = t.run(tmp_path, check=True)
+    assert "docs/replay.md: table replay-shared-data" in stale
+    assert "docs/replay.md: table replay-context" in stale
+    assert any("value context.accuracy of docs/results/replay/lanker.json" in s for s in stale)
+    assert t.run(tmp_path, check=False) and t.run(tmp_path, check=True) == []  # re-rendered
+    assert "| 0.500 (0.587) |" in (tmp_path / "docs/replay.md").read_text()
