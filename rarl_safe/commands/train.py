@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 from rarl_safe.commands._arguments import (
@@ -68,7 +69,9 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from rarl_safe.learners.run import CHECKPOINT, RunSpec, train_run
+    from rarl_safe.learners.checkpoint import CheckpointError
+    from rarl_safe.learners.common.finite import NonFiniteError
+    from rarl_safe.learners.run import CHECKPOINT, FAILED, RunSpec, train_run
 
     spec = RunSpec(method=args.method, scenario=args.scenario, demand=args.demand,
                    shield=args.shield == "on", seed=args.seed, total_env_steps=args.steps,
@@ -85,7 +88,14 @@ def _train(args: argparse.Namespace) -> int:
     def progress(p: dict[str, Any]) -> None:
         print(f"  {p['env_steps']}/{p['total_env_steps']} env steps", flush=True)
 
-    result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
+    try:
+        result = train_run(spec, run_dir, resume=not args.no_resume, progress=progress)
+    except CheckpointError as err:
+        raise UsageError(f"{err}; --no-resume starts the run over") from None
+    except NonFiniteError as err:  # the run failed (not bad input): exit 1, one line
+        print(f"rarl-safe train: run FAILED: {err} (recorded in {run_dir / FAILED}; the last "
+              "checkpoint is from before it)", file=sys.stderr)
+        return 1
     last = result["evaluations"][-1]
     print(f"done in {result['wall_s']:.0f} s: return {last['return_mean']:.2f}, cost "
           f"{last['cost_mean']:.2f}, collisions {last['collisions_total']} "

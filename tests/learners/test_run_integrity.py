@@ -176,3 +176,64 @@ def test_unreadable_result_names_the_file(tmp_path: Path) -> None:
     (tmp_path / "result.json").write_text('{"wall_s": NaN}')
     with pytest.raises(ValueError, match=r"result\.json: not valid JSON"):
         train_run(toy_spec("mappo"), tmp_path)
+
+
+KILLED_DRIVER = """
+import sys
+from pathlib import Path
+from rarl_safe.learners.run import Trainer, train_run
+from tests.learners.test_trainer import toy_spec
+Trainer.checkpoint_every_s = 0.0
+train_run(toy_spec("mappo", steps=int(sys.argv[2])), Path(sys.argv[1]),
+          progress=lambda p: print(p["env_steps"], flush=True))
+"""
+
+
+def test_a_killed_run_resumes_exactly(tmp_path: Path) -> None:
+    """SIGKILL while training (no finally block runs): the checkpoint on disk is whole and the
+    resumed run ends exactly as an uninterrupted one."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from tests.learners.test_trainer import assert_tree_equal, comparable
+
+    steps = 900
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_DRIVER, str(tmp_path / "k"),
+                             str(steps)], stdout=subprocess.PIPE, text=True, cwd=root, env=env)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if int(line) >= 300:
+            proc.send_signal(signal.SIGKILL)
+            break
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run ended before it was killed"
+    assert not (tmp_path / "k" / "result.json").exists()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Trainer, "checkpoint_every_s", 0.0)
+        seen: list[int] = []
+        resumed = train_run(toy_spec("mappo", steps=steps), tmp_path / "k",
+                            progress=lambda p: seen.append(p["env_steps"]))
+        straight = train_run(toy_spec("mappo", steps=steps), tmp_path / "s")
+    assert seen[0] >= 300, "the killed run started over"
+    assert_tree_equal(comparable(resumed), comparable(straight), "killed and resumed")
+
+
+def test_train_command_refuses_a_corrupted_checkpoint_in_one_line(
+        trained: tuple[RunSpec, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    from rarl_safe.cli import main
+
+    spec, run_dir = trained
+    (run_dir / CHECKPOINT).write_bytes((run_dir / CHECKPOINT).read_bytes()[:-10])
+    argv = ["train", "--method", "mappo", "--scenario", spec.scenario, "--seed", "3",
+            "--shield", "off", "--steps", str(spec.total_env_steps), "--eval-every", "60",
+            "--eval-episodes", "2",
+            *[f"--set={k}={json.dumps(v)}" for k, v in spec.config_overrides.items()],
+            "--out", str(run_dir.parent)]
+    run_dir.rename(run_dir.parent / spec.run_id())
+    assert main(argv) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "truncated" in err[0] and "--no-resume" in err[0], err
