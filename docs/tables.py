@@ -139,12 +139,46 @@ def shield_latency(root: Path) -> str:
         "| --- | --- | --- | --- | --- | --- | --- |", "|---|---|---|---|---|---|---|")
 
 
+def shield_mpc_latency(root: Path) -> str:
+    """docs/shield_mpc.md: filter latency of the one-step shield and the MPC."""
+    d = load(root, "benchmarks/results/shield_mpc.json")["latency"]
+    rows = [[key.removeprefix("N="), f"{v['one_step']['median_ms']:.2f} ms",
+             f"{v['mpc']['median_ms']:.1f} ms", f"{v['mpc']['p95_ms']:.1f} ms",
+             f"{v['ratio_median']:.0f}x"] for key, v in d.items()]
+    return _table(["N", "one-step median", "MPC median", "MPC p95", "ratio"], rows)
+
+
+def shield_mpc_closed_loop(root: Path) -> str:
+    """docs/shield_mpc.md: the platoon closed loop of the one-step shield and both MPCs."""
+    d = load(root, "benchmarks/results/shield_mpc.json")["closed_loop"]
+    runs = [d["one_step"], d["mpc"], d["mpc_decay"]]
+
+    def fallbacks(run: dict[str, Any]) -> int:
+        return sum(n for seed in run["per_seed"] for status, n in seed["status"].items()
+                   if "fallback" in status)
+
+    metrics = [
+        ("mean intervention \\|a - proposal\\|",
+         lambda r: f"{r['mean_intervention_mps2']:.4f} m/s²"),
+        ("mean follower speed", lambda r: f"{r['mean_speed_mps']:.3f} m/s"),
+        ("distance covered by the last follower (mean)",
+         lambda r: f"{r['last_follower_distance_m']:.1f} m"),
+        ("flow 3600 v / spacing", lambda r: f"{r['flow_veh_per_h']:.0f} veh/h"),
+        ("smallest gap", lambda r: f"{r['min_gap_m']:.2f} m"),
+        ("collisions / fallbacks", lambda r: f"{r['collisions']} / {fallbacks(r)}"),
+    ]
+    rows = [[name, *(show(r) for r in runs)] for name, show in metrics]
+    return _table(["metric", "one-step", "MPC", "MPC, decay"], rows)
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
     "replay-risk-levels": replay_risk_levels,
     "replay-context": replay_context,
     "shield-latency": shield_latency,
+    "shield-mpc-latency": shield_mpc_latency,
+    "shield-mpc-closed-loop": shield_mpc_closed_loop,
 }
 
 

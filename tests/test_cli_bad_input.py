@@ -164,3 +164,32 @@ def test_a_foreign_out_folder_is_kept(paths: dict[str, str]) -> None:
     before = sorted(p.name for p in Path(paths["full"]).iterdir())
     assert main(["replay", paths["recording"], "--out", paths["full"]]) == 2
     assert sorted(p.name for p in Path(paths["full"]).iterdir()) == before
+
+
+def test_own_output_is_reused_and_force_writes_beside_foreign_files(
+        paths: dict[str, str], tmp_path: Path) -> None:
+    out = tmp_path / "replayed"
+    assert main(["replay", paths["recording"], "--out", str(out)]) == 0
+    assert main(["replay", paths["recording"], "--out", str(out)]) == 0  # its own output
+    assert main(["verify", "--lemma", "fallback_feasible_vehicle", "--out", str(out)]) == 2  # not verify's
+    full = Path(paths["full"])
+    assert main(["replay", paths["recording"], "--out", str(full), "--force"]) == 0
+    assert (full / "thesis.tex").read_text() == "precious\n" and (full / "replay.json").exists()
+    assert main(["replay", paths["recording"], "--out", str(full)]) == 2  # still not its own
+
+
+def test_an_unwritable_out_is_one_line(paths: dict[str, str], tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("root writes into read-only folders")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        assert main(["replay", paths["recording"], "--out", str(locked / "out")]) == 2
+    finally:
+        locked.chmod(0o700)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot be written" in err[0], err
