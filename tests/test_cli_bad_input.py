@@ -171,7 +171,8 @@ def test_own_output_is_reused_and_force_writes_beside_foreign_files(
     out = tmp_path / "replayed"
     assert main(["replay", paths["recording"], "--out", str(out)]) == 0
     assert main(["replay", paths["recording"], "--out", str(out)]) == 0  # its own output
-    assert main(["verify", "--lemma", "fallback_feasible_vehicle", "--out", str(out)]) == 2  # not verify's
+    # replay's output is not verify's
+    assert main(["verify", "--lemma", "fallback_feasible_vehicle", "--out", str(out)]) == 2
     full = Path(paths["full"])
     assert main(["replay", paths["recording"], "--out", str(full), "--force"]) == 0
     assert (full / "thesis.tex").read_text() == "precious\n" and (full / "replay.json").exists()
