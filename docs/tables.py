@@ -171,6 +171,20 @@ def shield_mpc_closed_loop(root: Path) -> str:
     return _table(["metric", "one-step", "MPC", "MPC, decay"], rows)
 
 
+def shield_sumo_closed_loop(root: Path) -> str:
+    """docs/shield_sumo.md: benchmarks/shield_sumo_closed_loop.py, shielded and not."""
+    d = load(root, "benchmarks/results/shield_sumo_closed_loop.json")
+    rows = [[f"`{r['scenario']}`", "yes" if r["shielded"] else "no", str(r["at_fault"]),
+             str(r["collisions"]), str(r["controlled_involved"]),
+             str(r["sumo_collider_controlled"]), str(r["controlled_steps"]),
+             f"{100 * r['accel_interventions'] / r['controlled_steps']:.0f} %",
+             f"{r['lane_changes_refused']}/{r['lane_changes_proposed']}",
+             f"{r['throughput_vph']:.0f}"] for r in d["runs"]]
+    return _table(["scenario", "shield", "at fault", "collisions", "with AV", "AV collider",
+                   "AV steps", "interventions", "lane changes refused", "throughput (veh/h)"],
+                  rows).replace("| --- " * 10 + "|", "|---" * 10 + "|")
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
@@ -179,6 +193,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "shield-latency": shield_latency,
     "shield-mpc-latency": shield_mpc_latency,
     "shield-mpc-closed-loop": shield_mpc_closed_loop,
+    "shield-sumo-closed-loop": shield_sumo_closed_loop,
 }
 
 
