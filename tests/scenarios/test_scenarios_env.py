@@ -97,9 +97,9 @@ def test_same_seed_same_episode_element_by_element() -> None:
 
 
 def test_episode_ends_cleanly_and_close_releases_sumo() -> None:
-    env = make("intersection-v0", demand="low", seed=1, episode_s=3.0)
+    env = make("intersection-v0", demand="low", seed=1, episode_s=3.0, av_share=0.0)
     env.close()  # before any reset: fine
-    env.reset()  # no AV within 3 s: over at once
+    env.reset()  # no AV at all: over at once
     assert env.agents == [] and env.world._sumo is None and env.possible_agents == []
     env = make("intersection-v0", demand="medium", av_share=0.5, seed=1, episode_s=15.0)
     env.reset()

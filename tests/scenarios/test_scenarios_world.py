@@ -163,7 +163,7 @@ def test_merge_and_roundabout_contexts() -> None:
         kinds: set[int] = set()
         with World(sid, np.random.default_rng(0), av_share=0.5, duration_s=120) as w:
             sc = w.start()
-            while w.time_s < 60:
+            while w.time_s < 115 and not (ctx in seen and kind in kinds):
                 sc = w.step(idm_accel(sc, 13.0))
                 seen |= set(sc.context[sc.controlled].tolist())
                 kinds |= set(sc.pair_kind.tolist())

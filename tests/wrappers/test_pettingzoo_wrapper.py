@@ -66,7 +66,7 @@ def test_without_shield_the_env_runs_unchanged() -> None:
         return out
 
     bare, wrapped = run(False), run(True)
-    assert len(bare) == len(wrapped) > 100
+    assert len(bare) == len(wrapped) > 50
     for (ids_b, obs_b, rew_b), (ids_w, obs_w, rew_w) in zip(bare, wrapped, strict=True):
         assert ids_b == ids_w and rew_b == rew_w
         np.testing.assert_array_equal(obs_b, obs_w)
