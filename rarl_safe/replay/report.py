@@ -62,7 +62,8 @@ def plot_interventions(s: Samples, summary: dict[str, Any], path: Path) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     inter = np.asarray(s.intervened)
     size = np.asarray(s.lowered_mps2)[inter]
-    a.hist(size, bins=30, color="tab:red")
+    # one bin when the sizes (nearly) coincide: 30 bins of a zero range do not exist
+    a.hist(size, bins=30 if size.size and np.ptp(size) > 1e-6 else 1, color="tab:red")
     a.set(xlabel="recorded (clipped to actuation) minus shielded acceleration [m/s^2]",
           ylabel="vehicle-steps",
           title=f"{int(inter.sum())} interventions of {inter.size} vehicle-steps")

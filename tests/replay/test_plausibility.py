@@ -170,3 +170,14 @@ def test_replay_command_takes_units(tmp_path: Path, capsys: pytest.CaptureFixtur
                  "--units", "speed=km/h"]) == 0
     assert main(["replay", str(kmh), "--units", "speed=knots"]) == 2
     assert "knots" in capsys.readouterr().err
+
+
+def test_a_tiny_recording_with_equal_interventions_replays(tmp_path: Path) -> None:
+    """Two vehicles, two states each, speeds in km/h: the intervention histogram has a zero
+    range (it used to fail with "Too many bins for data range")."""
+    path = tmp_path / "tiny.xml"
+    path.write_text(XML.format(obstacles=obstacle(4, 0, 3.6, 129.6) + obstacle(5, 20, 23.6,
+                                                                               129.6)))
+    assert main(["replay", str(path), "--out", str(tmp_path / "out"), "--units",
+                 "speed=km/h"]) == 0
+    assert (tmp_path / "out" / "interventions.png").exists()
