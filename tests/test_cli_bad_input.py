@@ -91,6 +91,12 @@ def generic_cases() -> Iterator[tuple[str, list[str], str]]:
                 yield name, [action.option_strings[-1], "many"], "'many'"
 
 
+@pytest.fixture(autouse=True)
+def _in_a_scratch_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Default --out folders (replay_out, runs, ...) of commands that fail must not appear."""
+    monkeypatch.chdir(tmp_path)
+
+
 @pytest.fixture
 def paths(tmp_path: Path) -> dict[str, str]:
     file = tmp_path / "a_file.txt"
@@ -164,6 +170,14 @@ def test_a_foreign_out_folder_is_kept(paths: dict[str, str]) -> None:
     before = sorted(p.name for p in Path(paths["full"]).iterdir())
     assert main(["replay", paths["recording"], "--out", paths["full"]]) == 2
     assert sorted(p.name for p in Path(paths["full"]).iterdir()) == before
+
+
+def test_failing_commands_leave_no_output_folder(paths: dict[str, str], tmp_path: Path) -> None:
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main(["replay", paths["file"]]) == 2  # default --out replay_out
+    assert main(["train", "--method", "mappo", "--scenario", "toy-constrained-v0", "--set",
+                 "lr_actor=0"]) == 2  # default --out runs
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
 def test_own_output_is_reused_and_force_writes_beside_foreign_files(

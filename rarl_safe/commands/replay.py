@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from rarl_safe.commands._arguments import existing_file, non_negative_int
-from rarl_safe.commands._out import add_force_argument, prepare_out
+from rarl_safe.commands._out import add_force_argument, check_out, mark
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -53,8 +53,10 @@ def _run(args: argparse.Namespace) -> int:
     from rarl_safe.replay import ReplayConfig, run_replay
 
     cfg = ReplayConfig(seed=args.seed, risk_statistic=args.risk_statistic)
-    prepare_out(args.out, "replay", force=args.force)
+    ours = check_out(args.out, "replay", force=args.force)  # a bad recording creates nothing
     summary = run_replay(args.file, args.out, args.map_path, cfg, units=args.units)
+    if ours:
+        mark(args.out, "replay")
     keys = ("vehicles", "steps", "intervention_rate", "risk_mean", "barrier_violations")
     print(json.dumps({k: summary[k] for k in keys}))
     ctx = summary["context"]

@@ -71,13 +71,14 @@ def _train(args: argparse.Namespace) -> int:
 
     from rarl_safe.learners.checkpoint import CheckpointError
     from rarl_safe.learners.common.finite import NonFiniteError
-    from rarl_safe.learners.run import CHECKPOINT, FAILED, RunSpec, train_run
+    from rarl_safe.learners.run import CHECKPOINT, FAILED, RunSpec, method_config, train_run
 
     spec = RunSpec(method=args.method, scenario=args.scenario, demand=args.demand,
                    shield=args.shield == "on", seed=args.seed, total_env_steps=args.steps,
                    eval_every_steps=args.eval_every, eval_episodes=args.eval_episodes,
                    episode_s=args.episode_s, av_share=args.av_share, n_workers=args.workers,
                    config_overrides=parse_overrides(args.set))
+    method_config(spec)  # a bad --set fails here, before the run folder exists
     run_dir = Path(args.out) / spec.run_id()
     legacy = (run_dir / CHECKPOINT).exists() or (run_dir / "result.json").exists()
     if legacy and owner(run_dir) is None:
