@@ -33,9 +33,13 @@ def test_smoke(method: str, scenario: str, shield: bool, tmp_path: Path) -> None
         over.update(learning_starts=20, batch_size=32)
     else:
         over.update(rollout_steps=16)
+    # 6-s episodes (at most 60 env steps: the first one always ends within the budget) and
+    # av_share 0.5 (the evaluation episode, seed 10 000, then has an AV within its first
+    # 1.1 s in every family; with 0.3 and 8 s it had none, or the first training episode
+    # outlasted the 70 steps)
     spec = RunSpec(method=method, scenario=scenario, demand="low", shield=shield, seed=1,
-                   total_env_steps=70, eval_every_steps=70, eval_episodes=1, episode_s=8.0,
-                   config_overrides=over)
+                   total_env_steps=70, eval_every_steps=70, eval_episodes=1, episode_s=6.0,
+                   av_share=0.5, config_overrides=over)
     r = train_run(spec, tmp_path)
     ev = r["evaluations"][-1]
     assert ev["env_steps"] == 70 and ev["episodes"] == 1
