@@ -34,7 +34,8 @@ def test_two_workers_toy_deterministic(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_two_sumo_workers(tmp_path: Path) -> None:
     pytest.importorskip("libsumo")
-    r = train_run(spec("highway-merge-v0", 160, episode_s=8.0), tmp_path)
+    # av_share 0.5: the 8-s evaluation episode (seed 10 000) then has AVs (at 0.3 it had none)
+    r = train_run(spec("highway-merge-v0", 160, episode_s=8.0, av_share=0.5), tmp_path)
     assert r["evaluations"][-1]["env_steps"] == 160
     assert r["evaluations"][-1]["vehicle_km"] > 0
     assert r["train_log"]
