@@ -9,6 +9,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from rarl_safe.commands._arguments import (
+    UsageError,
+    existing_file,
+    finite_float,
+    positive_float,
+)
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p = subparsers.add_parser(
@@ -16,26 +23,41 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="draw a recording (--record) as a top-down GIF or MP4 animation",
         description=__doc__,
     )
-    p.add_argument("recording", type=Path, help="recording.npz written by --record")
+    p.add_argument("recording", type=existing_file, help="recording.npz written by --record")
     p.add_argument("--out", type=Path, required=True,
                    help="animation to write: FILE.gif (Pillow) or FILE.mp4 (needs ffmpeg)")
-    p.add_argument("--beside", type=Path, default=None, metavar="OTHER_RECORDING",
+    p.add_argument("--beside", type=existing_file, default=None, metavar="OTHER_RECORDING",
                    help="a second recording drawn on the right at the same times (e.g. the "
                         "same seed unshielded: recording_unshielded.npz) (default: none)")
-    p.add_argument("--from", type=float, default=None, dest="start_s", metavar="S",
+    p.add_argument("--from", type=finite_float, default=None, dest="start_s", metavar="S",
                    help="first simulated second to show (default: the start)")
-    p.add_argument("--to", type=float, default=None, dest="end_s", metavar="S",
+    p.add_argument("--to", type=finite_float, default=None, dest="end_s", metavar="S",
                    help="last simulated second to show (default: the end)")
     p.add_argument("--follow", default=None, metavar="VEHICLE",
                    help="keep this vehicle id in the centre of the view (default: a fixed "
                         "view of the road, or of where the shield acted on a long road)")
-    p.add_argument("--fps", type=float, default=10.0,
+    p.add_argument("--fps", type=positive_float, default=10.0,
                    help="frames per second of the clip (default: 10)")
-    p.add_argument("--speedup", type=float, default=2.0,
+    p.add_argument("--speedup", type=positive_float, default=2.0,
                    help="simulated seconds per second of clip (default: 2)")
-    p.add_argument("--window", type=float, default=160.0, dest="window_m", metavar="M",
+    p.add_argument("--window", type=positive_float, default=160.0, dest="window_m", metavar="M",
                    help="view width in metres when following or windowing (default: 160)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing file at --out")
     p.set_defaults(handler=run)
+
+
+def _check_out(out: Path, force: bool) -> None:
+    """One line for an --out that cannot be the animation, before any work."""
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        raise UsageError(f"--out {out}: the animation must be a .gif or .mp4 file")
+    if out.is_dir():
+        raise UsageError(f"--out {out} is a folder; give the animation's file name")
+    if out.exists() and not force:
+        raise UsageError(f"--out {out} exists; --force replaces it")
+    parent = out.parent if str(out.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise UsageError(f"--out {out}: {parent} is a file, not a folder")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
     from rarl_safe.recording import load_recording
     from rarl_safe.recording.render import RenderConfig, clip_frames, render
 
+    _check_out(args.out, args.force)
+    if args.start_s is not None and args.end_s is not None and args.end_s <= args.start_s:
+        raise UsageError(f"--to {args.end_s:g} must come after --from {args.start_s:g}")
     recs = [load_recording(args.recording)]
     if args.beside is not None:
         recs.append(load_recording(args.beside))

@@ -16,15 +16,17 @@ from scenarios.replay import load_recording
 
 
 def run_replay(path: Path | str, out: Path | str, map_path: Path | str | None = None,
-               cfg: ReplayConfig | None = None, record: bool = False) -> dict[str, Any]:
+               cfg: ReplayConfig | None = None, record: bool = False,
+               units: dict[str, str] | None = None) -> dict[str, Any]:
     """Load ``path`` (format detected; ``map_path``: an INTERACTION track file's Lanelet2
-    map), replay it and write replay.json, report.md and the plots into ``out``; returns the
-    content of replay.json. ``record``: also write ``out/recording.npz``
+    map; ``units``: quantity -> unit where the file's differ from its format's), replay it and
+    write replay.json, report.md and the plots into ``out``; returns the content of
+    replay.json. ``record``: also write ``out/recording.npz``
     (:mod:`rarl_safe.replay.recording`) for ``rarl-safe render``."""
     from rarl_safe._progress import StepProgress
 
     cfg = cfg or ReplayConfig()
-    table, lane_map, fmt = load_recording(path, map_path)
+    table, lane_map, fmt = load_recording(path, map_path, units)
     seg = table.segments
     steps = len(np.unique(seg * (int(table.step.max()) + 2) + table.step)) if table.n_rows else 0
     with StepProgress(steps, "replay", "step") as bar:

@@ -45,8 +45,9 @@ def test_tiny_recording_renders_expected_frames_and_size(tmp_path: Path) -> None
     assert main(["render", str(rec), "--out", str(out)]) == 0
     # 20 frames of 0.1 s at 10 fps and speed-up 2: every second frame
     assert frames_of(out) == (10, (590, 416))
+    assert main(["render", str(rec), "--out", str(out)]) == 2  # exists: not replaced silently
     assert main(["render", str(rec), "--out", str(out), "--from", "0.5", "--to", "1.4",
-                 "--speedup", "1"]) == 0
+                 "--speedup", "1", "--force"]) == 0
     assert frames_of(out)[0] == 10
 
 
@@ -103,4 +104,4 @@ def test_clear_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     assert main(["render", str(rec), "--out", str(tmp_path / "x.mp4")]) == 2
     assert "MP4 needs ffmpeg" in capsys.readouterr().err
     assert main(["render", str(tmp_path / "none.npz"), "--out", str(tmp_path / "x.gif")]) == 2
-    assert "does not exist" in capsys.readouterr().err
+    assert "no such file" in capsys.readouterr().err

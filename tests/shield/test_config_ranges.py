@@ -212,5 +212,9 @@ def test_every_lemma_is_proved_at_the_edge(entry: FieldRange, side: str) -> None
 @pytest.mark.slow
 @pytest.mark.parametrize(("entry", "value"), SWITCHES, ids=_id)
 def test_every_lemma_is_proved_with_each_switch(entry: FieldRange, value: bool) -> None:
-    report = verify_config(ShieldConfig(**{entry.name: value}))  # type: ignore[arg-type]
+    report = verify_config(with_field(entry, value))
+    if entry.name == "compensate" and not value:  # the unsound shield kept for comparison
+        assert not report.proved
+        assert {r.name for r in report.failing()} >= {"delay_invariance"}
+        return
     assert report.proved, [(r.name, r.result, r.reason) for r in report.failing()]

@@ -61,12 +61,16 @@ def _latency(ms: list[float]) -> dict[str, float | None]:
 
 def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
                progress: Callable[[int], None] | None = None,
-               record: bool = False) -> dict[str, Any]:
+               record: bool = False,
+               should_stop: Callable[[], bool] | None = None) -> dict[str, Any]:
     """Run ``cfg``; return the metrics (module docstring), ``step_rows`` (one list per step,
     :data:`STEP_COLUMNS`) and the at-fault collision verdicts. ``progress(k)`` is called
     after every ``k`` steps run. ``record``: also return the run's
     :class:`~rarl_safe.recording.Recording` under ``"recording"`` (the risk is then computed
-    in an unshielded run too, from its own generator: the run itself is unchanged)."""
+    in an unshielded run too, from its own generator: the run itself is unchanged). When
+    ``should_stop()`` turns true (checked before each step: Ctrl-C or SIGTERM in ``rarl-safe
+    shield``) the run ends there and its metrics cover the steps run: ``steps`` counts them and
+    ``partial`` is true (``steps_requested`` the asked)."""
     seeds = np.random.SeedSequence(cfg.seed).spawn(4)  # the first three as before
     world_rng, ctrl_rng, risk_rng, sense_rng = (np.random.default_rng(s) for s in seeds)
     start = time.perf_counter()
@@ -99,6 +103,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         seen = at_fault = 0
         risk: np.ndarray | None = None
         for step in range(cfg.steps):
+            if should_stop is not None and should_stop():
+                break
             view = sensing.policy_view(sc) if sensing is not None else sc
             accel, lc = check_proposal(ctrl.name, sc, ctrl(view))
             accel = np.clip(accel, lo, hi)
@@ -161,7 +167,9 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
     verdicts = [v for v in judge.verdicts if v["at_fault"] is not None]
     return {
         "config": asdict(cfg),
-        "steps": cfg.steps,
+        "steps": len(rows),
+        "steps_requested": cfg.steps,
+        "partial": len(rows) < cfg.steps,
         "simulated_s": sim_s,
         "controlled_vehicle_steps": veh_steps,
         "collisions_total": counts["total"],
