@@ -25,11 +25,22 @@ from typing import Any
 NULLS_KEY = "non_finite_as_null"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: Path, writer: Callable[[Path], None]) -> None:
-    """Call ``writer(tmp_path)`` and move the result onto ``path``."""
+    """Call ``writer(tmp_path)`` and move the result onto ``path``.
+
+    The file gets the permissions an ordinary ``open(path, "w")`` would give (0666 less the
+    umask): ``mkstemp`` creates it private (0600), which would hide results from other users.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, 0o666 & ~_umask())
     os.close(fd)
     try:
         writer(Path(tmp))
