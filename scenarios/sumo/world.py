@@ -15,6 +15,12 @@
   step). ``setAcceleration`` and ``slowDown`` were not used: both spread a change over a
   duration and go through SUMO's speed filtering, so the applied acceleration is less exact.
   A set speed persists: an uncommanded controlled vehicle keeps its speed (a = 0).
+* Command bounds (the checks SUMO no longer makes): a commanded acceleration is clipped to the
+  vehicle's vType interval ``[-decel, accel]`` (read at departure) and, before that, capped at
+  ``(limit - v) / dt`` with ``limit`` the speed limit of the vehicle's lane, so a controlled
+  vehicle never accelerates past the limit (with or without the shield; a vehicle entering a
+  slower lane above its limit brakes towards it at most at ``decel``). ``last_clipped`` counts
+  the vehicles whose command was changed on the last ``apply``.
 * ``--seed`` is drawn from the world's ``np.random.Generator``, as is the demand.
 """
 
@@ -35,7 +41,7 @@ from scenarios.registry import ScenarioSpec, get_spec
 from scenarios.sumo.context import label_contexts
 from scenarios.sumo.events import CollisionLog, loops_xml
 from scenarios.sumo.junctions import NextLinks, junction_rows
-from scenarios.sumo.lanes import LaneTable
+from scenarios.sumo.lanes import DEFAULT_SPEED_MPS, LaneTable, scene_lanes
 from scenarios.sumo.netinfo import NetInfo, load_netinfo
 from scenarios.sumo.scene import (
     VAR_ACCELERATION,
@@ -109,6 +115,8 @@ class World:
         self._last_edge: dict[str, str] = {}
         self._entered: dict[str, tuple[float, bool]] = {}
         self._routes: dict[str, tuple[str, ...]] = {}
+        self._accel_bounds: dict[str, tuple[float, float]] = {}  # vid -> (-decel, accel)
+        self.last_clipped = 0
         self.scene: Scene | None = None
         self.time_s = 0.0
 
@@ -170,7 +178,7 @@ class World:
         self._targets = TargetLanes(self._sumo, self.net, self._links)
         self._static = ([], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
         for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
-                  self._last_edge, self._entered, self._routes):
+                  self._last_edge, self._entered, self._routes, self._accel_bounds):
             d.clear()
         self.collisions = CollisionLog()
         return self._collect()
@@ -217,7 +225,7 @@ class World:
             ctrl = np.array([i for i in ctrl.tolist() if sc.ids[i] in self._len],
                             dtype=ctrl.dtype)  # some were removed since the scene was read
         if accel is not None and ctrl.size:
-            a = np.asarray(accel, dtype=float)[ctrl]
+            a = self.bounded_accel(sc, ctrl, np.asarray(accel, dtype=float)[ctrl])
             ok = np.isfinite(a)
             v = np.maximum(0.0, sc.speed_mps[ctrl] + a * self.dt)
             for i, vi in zip(ctrl[ok].tolist(), v[ok].tolist(), strict=True):
@@ -227,6 +235,33 @@ class World:
             for i, d in zip(ctrl.tolist(), lc.tolist(), strict=True):
                 if int(d) != 0:
                     veh.changeLaneRelative(sc.ids[i], int(np.sign(d)), self.dt)
+
+    def bounded_accel(self, sc: Scene, ctrl: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The commands ``a`` of the controlled rows ``ctrl`` within the lane's speed limit
+        and the vType's interval (module docstring); NaN stays NaN."""
+        v = sc.speed_mps[ctrl]
+        got = scene_lanes(sc)
+        if got is not None:
+            limit = np.asarray(got[0].speed[got[1][ctrl]], dtype=float)
+        else:
+            limit = np.array([self.net.lane_speed_mps.get(sc.lane_ids[i], DEFAULT_SPEED_MPS)
+                              for i in ctrl.tolist()], dtype=float)
+        bounds = np.array([self._accel_bounds.get(sc.ids[i], (-np.inf, np.inf))
+                           for i in ctrl.tolist()], dtype=float).reshape(len(ctrl), 2)
+        out = np.minimum(a, (limit - v) / self.dt)
+        out = np.minimum(np.maximum(out, bounds[:, 0]), bounds[:, 1])
+        out = np.where(np.isfinite(a), out, np.nan)
+        self.last_clipped = int(np.sum(np.isfinite(a) & (np.abs(out - a) > 1e-9)))
+        return out
+
+    def loop_counts(self) -> dict[str, int]:
+        """Vehicles past each measurement edge's loops since the start (summed over its
+        lanes); the difference of two readings gives the flow of a window."""
+        out: dict[str, int] = dict.fromkeys(self.spec.measurement_edges, 0)
+        for lid, lane, _ in self._loops:
+            out[lane.rsplit("_", 1)[0]] += int(
+                self.sumo.inductionloop.getIntervalVehicleNumber(lid))
+        return out
 
     def step(self, accel: np.ndarray | None = None,
              lane_change: np.ndarray | None = None) -> Scene:
@@ -254,7 +289,7 @@ class World:
 
     def _forget(self, vid: str) -> None:
         for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
-                  self._last_edge, self._entered, self._routes):
+                  self._last_edge, self._entered, self._routes, self._accel_bounds):
             d.pop(vid, None)
         if self._links is not None:
             self._links.forget(vid)
@@ -284,6 +319,7 @@ class World:
         veh.subscribeLeader(vid, self.leader_lookahead_m)
         if ctrl:
             self._routes[vid] = tuple(veh.getRoute(vid))
+            self._accel_bounds[vid] = (-float(veh.getDecel(vid)), float(veh.getAccel(vid)))
             veh.setSpeedMode(vid, SPEED_MODE_ALL_CHECKS_OFF)
             veh.setLaneChangeMode(vid, LANE_CHANGE_MODE_NO_AUTONOMY)
 

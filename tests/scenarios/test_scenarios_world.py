@@ -11,6 +11,7 @@ import pytest
 
 from scenarios.registry import list_scenarios
 from scenarios.sumo import Context, ObstacleKind, World, WorldAlreadyRunning
+from scenarios.sumo.lanes import scene_lanes
 from scenarios.sumo.reference import idm_accel
 from scenarios.sumo.scene import ObstacleRows
 
@@ -90,9 +91,12 @@ def test_acceleration_is_exact_ballistic() -> None:
     with World("highway-merge-v0", np.random.default_rng(0), av_share=1.0,
                duration_s=120) as w:
         sc = w.start()
-        while not sc.controlled.any() or sc.speed_mps[sc.controlled].max() < 5:
-            sc = w.step(np.zeros(sc.n))
-        i = int(np.flatnonzero(sc.controlled & (sc.speed_mps > 5))[0])
+        # below the lane limit (33.3 m/s), where the bridge passes commands unchanged
+        ok = sc.controlled & (sc.speed_mps > 5) & (sc.speed_mps < 30)
+        while not ok.any():
+            sc = w.step(np.where(sc.speed_mps > 30, -3.0, 0.0))
+            ok = sc.controlled & (sc.speed_mps > 5) & (sc.speed_mps < 30)
+        i = int(np.flatnonzero(ok)[0])
         vid, v, x = sc.ids[i], float(sc.speed_mps[i]), float(sc.lane_pos_m[i])
         lane = sc.lane_ids[i]
         for a in (-1.5, 0.7, -3.0):
@@ -224,3 +228,33 @@ def test_remove_between_steps() -> None:
         for _ in range(5):
             sc = w.step()
             assert not set(gone) & set(sc.ids)
+
+
+def test_commands_stay_within_lane_limit_and_vtype_bounds() -> None:
+    """Full throttle and then a hard-braking request: the bridge never lets a controlled
+    vehicle pass its lane's speed limit nor leave the vType's [-decel, accel] interval."""
+    with World("highway-merge-v0", np.random.default_rng(3), av_share=1.0,
+               duration_s=120) as w:
+        sc = w.start()
+        clipped = 0
+        for k in range(900):
+            cmd = 9.0 if k < 800 else -20.0
+            prev, n_events = sc, len(w.collisions.events)
+            sent = w.bounded_accel(sc, sc.controlled_idx, np.full(len(sc.controlled_idx), cmd))
+            assert np.all((sent >= -6.0 - 1e-9) & (sent <= 3.0 + 1e-9))
+            sc = w.step(np.where(sc.controlled, cmd, np.nan))
+            clipped += w.last_clipped
+            hit = {v for e in w.collisions.events[n_events:] for v in (e.collider, e.victim)}
+            got = scene_lanes(sc)
+            assert got is not None
+            limit = got[0].speed[got[1]]
+            index = prev.index()
+            for j in sc.controlled_idx.tolist():
+                i = index.get(sc.ids[j])
+                if i is None or prev.lane_ids[i] != sc.lane_ids[j] or sc.ids[j] in hit:
+                    continue  # entered, changed lane or collided this step
+                # SUMO itself may stop a vehicle harder (the end of a lane), never faster
+                a = (sc.speed_mps[j] - prev.speed_mps[i]) / w.dt
+                assert a <= 3.0 + 1e-6, (sc.ids[j], a)
+                assert sc.speed_mps[j] <= max(limit[j], prev.speed_mps[i]) + 1e-6
+        assert clipped > 0
