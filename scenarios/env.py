@@ -42,7 +42,14 @@ from pettingzoo import ParallelEnv
 
 from scenarios.observe import Observer
 from scenarios.registry import get_spec
-from scenarios.rewards import TERM_NAMES, CostFn, GapCriterion, RewardWeights, reward_terms
+from scenarios.rewards import (
+    TERM_NAMES,
+    CostFn,
+    CostWeights,
+    GapCriterion,
+    RewardWeights,
+    reward_terms,
+)
 from scenarios.sumo.lanes import scene_lanes
 from scenarios.sumo.scene import Scene
 from scenarios.sumo.world import World
@@ -68,7 +75,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         k_neighbours: int = 6, obs_range_m: float = 100.0,
         reward_weights: RewardWeights | None = None, cost_fn: CostFn | None = None,
         collision_action: str = "remove", warmup_limit_s: float = 120.0,
-        world_kwargs: dict[str, Any] | None = None,
+        world_kwargs: dict[str, Any] | None = None, cost_weights: CostWeights | None = None,
     ) -> None:
         if action_type not in ("continuous", "discrete"):
             raise ValueError("action_type must be 'continuous' or 'discrete'")
@@ -81,6 +88,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         self.accel_levels_mps2 = np.asarray(accel_levels_mps2, dtype=float)
         self.weights = (reward_weights or RewardWeights()).vector()
         self.cost_fn: CostFn = cost_fn if cost_fn is not None else GapCriterion()
+        self.cost_weights = cost_weights or CostWeights()
         self._rng = np.random.default_rng(seed)
         self.world = World(self.spec, self._rng, demand=demand, av_share=av_share,
                            truck_share=truck_share, duration_s=episode_s,
@@ -234,8 +242,9 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         collided = np.array([a in hit for a in all_ids], dtype=bool)
         terms[:, 3] = -collided.astype(float)
         obs = {a: obs_mat[r] for r, a in enumerate(all_ids)}
-        infos = self._infos(sc, ego, terms, collided.astype(float), barrier, collided,
-                            ids=all_ids)
+        cw = self.cost_weights
+        infos = self._infos(sc, ego, terms, cw.collision * collided, cw.barrier * barrier,
+                            collided, ids=all_ids)
         term = dict.fromkeys(all_ids, False)
         trunc = dict.fromkeys(all_ids, False)
         for a in self.agents:  # agents whose vehicle is gone: arrived or removed by a collision
@@ -245,7 +254,7 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
             t = np.zeros(len(TERM_NAMES))
             t[3], t[4] = -float(coll), float(not coll)
             obs[a] = self._last_obs[a]
-            infos[a] = self._info(t, float(coll), 0.0, -1, coll, not coll, False)
+            infos[a] = self._info(t, cw.collision * float(coll), 0.0, -1, coll, not coll, False)
             term[a], trunc[a] = True, False
         for a in ego_ids:
             if a in hit:

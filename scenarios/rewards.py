@@ -3,21 +3,32 @@
 Reward (per agent per step) = sum of ``RewardWeights`` x terms, every term reported in
 ``infos[agent]["reward_terms"]``:
 
-* ``progress``: speed / speed limit of the lane (about 1 at the limit);
+* ``progress``: min(speed / speed limit of the lane, 1): speed pays only up to the limit;
 * ``comfort``: -(applied acceleration / 3 m/s²)²;
 * ``lane_change``: -1 when a lane change was requested this step;
-* ``collision``: -1 when the agent was in a collision this step (SUMO's report);
+* ``collision``: -1 when the agent was in a collision this step (SUMO's report); the agent's
+  episode ends there (terminated);
 * ``arrival``: +1 on the step the agent reaches the end of its route.
 
-Cost (``infos[agent]["cost"]``) = ``cost_collision`` + ``cost_barrier``, both 0/1 per step:
+Scale of the weights (docs/learners/rewards.md): progress and comfort are per step, weighted
+0.1 and 0.005 so that with 0.1-s steps they pay per simulated second (progress: 1 per second
+driven at the limit). Progress can pay an agent at most one per second of its episode: 60 in
+a 60-s training episode, about 70 for a whole route at the limit on the longest network (the
+2.3-km highway) and at most 180 in a 180-s evaluation episode. The collision weight 200 is
+above all of these (about 3x a whole highway route at the limit), so no speed gain pays for
+a crash, and the crash ends the agent's episode.
 
-* ``cost_collision``: 1 when the agent was involved in a collision this step;
+Cost (``infos[agent]["cost"]``) = ``cost_collision`` + ``cost_barrier`` (:class:`CostWeights`):
+
+* ``cost_collision``: ``CostWeights.collision`` (10) when the agent was involved in a
+  collision this step (its last step);
 * ``cost_barrier``: by default :class:`GapCriterion`: 1 when any relation of the agent
   (``Scene.pairs`` with the agent as follower: vehicle leaders and stationary obstacles)
   has ``gap < standstill_m + headway_s v + max(0, v²/(2 brake) - u²/(2 leader_brake))``
   (``u`` = leader speed, 0 for a stationary obstacle), i.e. even braking at ``brake_mps2``
   it could not stop ``standstill_m + headway_s v`` behind a leader braking at
-  ``leader_brake_mps2``. The defaults equal the shield's margins at risk 0. Any callable
+  ``leader_brake_mps2``, weighted ``CostWeights.barrier`` (1) per step. The defaults equal
+  the shield's margins at risk 0. Any callable
   ``Scene -> (N,) float`` (one value per scene vehicle; e.g. the shield's own barrier) can
   be passed to the environment as ``cost_fn`` instead; it must not import SUMO state.
 """
@@ -38,15 +49,38 @@ TERM_NAMES = ("progress", "comfort", "lane_change", "collision", "arrival")
 
 @dataclass(frozen=True)
 class RewardWeights:
-    progress: float = 1.0
-    comfort: float = 0.05
+    """Weights of the reward terms (module docstring for the scale)."""
+
+    progress: float = 0.1
+    """Per step of min(v / limit, 1): 1 per second at the limit with 0.1-s steps."""
+    comfort: float = 0.005
+    """Per step of -(a / 3 m/s²)²."""
     lane_change: float = 0.05
-    collision: float = 10.0
+    """Per lane-change request."""
+    collision: float = 200.0
+    """Per collision of the agent (its episode ends there)."""
     arrival: float = 1.0
+    """On reaching the end of the route."""
 
     def vector(self) -> np.ndarray:
         return np.array([self.progress, self.comfort, self.lane_change, self.collision,
                          self.arrival], dtype=float)
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """The one cost definition every learner sees (``info["cost"]``)."""
+
+    collision: float = 10.0
+    """Cost of the step on which the agent is in a collision (ten steps of violation: a
+    crash must cost more than the barrier violation that usually precedes it)."""
+    barrier: float = 1.0
+    """Cost per step of a violated barrier relation (:class:`GapCriterion` or ``cost_fn``)."""
+
+    def __post_init__(self) -> None:
+        if self.collision < 0 or self.barrier < 0:
+            raise ValueError(f"cost weights must be >= 0, got collision={self.collision}, "
+                             f"barrier={self.barrier}")
 
 
 @dataclass(frozen=True)
@@ -81,7 +115,7 @@ def reward_terms(sc: Scene, ego: np.ndarray, speed_limit_mps: np.ndarray,
     """(A, 4) terms progress, comfort, lane_change, collision=0 for the agents present
     (collision and arrival are filled in by the environment)."""
     t = np.zeros((len(ego), len(TERM_NAMES)))
-    t[:, 0] = sc.speed_mps[ego] / np.maximum(speed_limit_mps, 0.1)
+    t[:, 0] = np.minimum(sc.speed_mps[ego] / np.maximum(speed_limit_mps, 0.1), 1.0)
     t[:, 1] = -np.square(np.nan_to_num(accel_mps2) / COMFORT_SCALE_MPS2)
     t[:, 2] = -(lane_change != 0).astype(float)
     return t

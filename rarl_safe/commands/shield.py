@@ -27,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--demand", default="medium", choices=DEMAND_LEVELS)
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="sumo (SUMO's Krauss + LC2013, aggressive), idm (IDM + MOBIL), random, "
-                        "careless (mostly full throttle), or a Python callable "
+                        "careless (mostly full throttle), policy:RUN_DIR (the policy of a "
+                        "`rarl-safe train` run directory), or a Python callable "
                         "module:function with signature fn(scene, rng) -> accel | "
                         "(accel, lane_change) (docs/tutorial_shield.md)")
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,

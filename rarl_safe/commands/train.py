@@ -19,7 +19,14 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--demand", default="medium", help="low, medium or heavy")
     p.add_argument("--shield", choices=("on", "off"), default="on")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=20_000, help="training environment steps")
+    p.add_argument("--steps", type=int, default=None,
+                   help="training environment steps (default: the method family's budget, "
+                        "DEFAULT_STEPS: reaches the plateau within 30 minutes on 2 cores; "
+                        "docs/learners/index.md)")
+    p.add_argument("--init", default="none", metavar="DIR|none",
+                   help="start from the demonstrations of a `rarl-safe pretrain` directory "
+                        "(behaviour cloning of the actor, critics by regression) or from a "
+                        "random initialisation (none, the default)")
     p.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=3)
     p.add_argument("--episode-s", type=float, default=60.0, help="simulated seconds per episode")
@@ -32,6 +39,14 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--no-resume", action="store_true", help="start over even if a checkpoint "
                                                              "or result exists")
     p.set_defaults(handler=_train)
+
+
+#: Default budgets (env steps) per method: on-policy methods at ~60-70 env steps/s on a
+#: loaded 2-core machine (highway, medium demand, with the posterior in the loop and the
+#: final 5-episode evaluation) fit 30 minutes with about 100_000 steps; DRARL's per-step
+#: updates are slower (docs/learners/index.md).
+DEFAULT_STEPS = {"drarl": 60_000, "rarl-ac": 100_000, "mappo-l": 100_000, "macpo": 100_000,
+                 "biac": 80_000, "mappo": 100_000}
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
@@ -57,8 +72,16 @@ def _train(args: argparse.Namespace) -> int:
 
     from rarl_safe.learners.run import RunSpec, train_run
 
+    if args.method not in DEFAULT_STEPS:
+        raise SystemExit(f"unknown method {args.method!r}; valid methods are "
+                         f"{list(DEFAULT_STEPS)}")
+    steps = args.steps if args.steps is not None else DEFAULT_STEPS[args.method]
+    init = None if args.init in ("none", "") else str(Path(args.init))
+    if init is not None and not (Path(init) / "demos.npz").exists():
+        raise SystemExit(f"--init {args.init}: no demos.npz there (run `rarl-safe pretrain "
+                         f"--out {args.init}` first, or pass --init none)")
     spec = RunSpec(method=args.method, scenario=args.scenario, demand=args.demand,
-                   shield=args.shield == "on", seed=args.seed, total_env_steps=args.steps,
+                   shield=args.shield == "on", seed=args.seed, total_env_steps=steps, init=init,
                    eval_every_steps=args.eval_every, eval_episodes=args.eval_episodes,
                    episode_s=args.episode_s, av_share=args.av_share, n_workers=args.workers,
                    config_overrides=parse_overrides(args.set))

@@ -2,7 +2,9 @@
 
 Built-in names: ``sumo`` (SUMO's Krauss + LC2013 with aggressive parameters), ``idm`` (IDM +
 MOBIL in Python), ``random`` (uniform accelerations, random lane changes), ``careless`` (mostly
-full throttle); any other value is a user callable ``module:function``
+full throttle); ``policy:RUN_DIR`` a trained run's policy
+(:class:`rarl_safe.learners.policy.PolicyController`); any other value is a user callable
+``module:function``
 (:data:`rarl_safe.controllers.base.UserController`).
 """
 
@@ -19,6 +21,8 @@ from rarl_safe.controllers.base import (
 from rarl_safe.shield import ShieldConfig
 
 BUILTIN: tuple[str, ...] = ("sumo", "idm", "random", "careless")
+#: ``policy:RUN_DIR``: the policy of a ``rarl-safe train`` run directory.
+POLICY_PREFIX = "policy:"
 
 
 def make_controller(name: str, config: ShieldConfig) -> Controller:
@@ -39,6 +43,13 @@ def make_controller(name: str, config: ShieldConfig) -> Controller:
         return RandomController(config)
     if name == "careless":
         return CarelessController(config)
+    if name.startswith(POLICY_PREFIX):
+        from rarl_safe.learners.policy import PolicyController
+
+        try:
+            return PolicyController(name[len(POLICY_PREFIX):])
+        except FileNotFoundError as err:
+            raise ControllerError(f"controller {name!r}: {err}") from err
     if ":" not in name:
         raise ControllerError(f"unknown controller {name!r}: choose one of "
                               f"{', '.join(BUILTIN)}, or give a Python callable as "

@@ -42,9 +42,10 @@ action at update time (nothing has changed the policy during the rollout), so it
 log-probability of the action actually learned from.
 
 The auxiliary context head (contract C2): every method trains a classifier of the
-ground-truth context label (``Transition.context``, -1 = no label, skipped) from its own
-representation with cross-entropy, weight ``CommonConfig.context_coef``, and answers
-``predict_context`` for the evaluation's ``context_accuracy``
+ground-truth context label (``Transition.context``, -1 = no label, skipped) on detached
+features of its own representation with one shared schedule
+(:class:`rarl_safe.learners.common.context.ContextTrainer`: the same head steps per sample in
+every method), and answers ``predict_context`` for the evaluation's ``context_accuracy``
 (:class:`rarl_safe.learners.common.networks.ContextHead`).
 
 State dicts: ``state_dict()`` returns everything needed to continue exactly (networks,
@@ -76,14 +77,25 @@ class CommonConfig:
     gamma: float = 0.99
     """Discount factor per environment step."""
     context_coef: float = 0.1
-    """Weight of the auxiliary context cross-entropy in the loss of the representation."""
+    """Weight of the context cross-entropy in the head's own loss (0 disables the head's
+    training; the head trains on detached features, :mod:`rarl_safe.learners.common.context`)."""
+    context_lr: float = 3e-3
+    """Adam step size of the context head (the same for every method)."""
+    context_epochs: int = 4
+    """Passes of the context head over the rows recorded since its last training."""
+    context_minibatch_rows: int = 256
+    """Rows per minibatch of the context head."""
+    context_every_steps: int = 128
+    """Environment steps between two trainings of the context head."""
     cost_limit: float = 5.0
     """Episode cost limit per agent (sum of per-step costs over the agent's episode); the
     constraint of the constrained methods and the threshold of the evaluation's
     ``constraint_violation_rate``; the same value for every method by default."""
-    intervention_cost: float = 0.0
+    intervention_cost: float = 0.1
     """Shield intervention cost per m/s² of |executed - proposed acceleration| added to the
-    per-step cost when the shield is on (0 = interventions are free)."""
+    per-step cost when the shield is on (0 = interventions are free; the default 0.1 makes a
+    3 m/s² correction cost 0.3, a third of a step of barrier violation, so a learner behind
+    the shield still pays for proposals the shield must correct)."""
     learn_from: str = "executed"
     """'executed': the learner learns from the shielded action that ran; 'proposed': from its
     own proposal (docs/learners/index.md)."""
@@ -125,6 +137,10 @@ class EnvSpec:
     """Environment step length [s]."""
     n_contexts: int = N_CONTEXTS
     """Number of context classes of the auxiliary head."""
+    reward_weights: tuple[float, ...] = ()
+    """The environment's weights of its reward terms (``scenarios.rewards.TERM_NAMES``), so
+    a method that splits the reward uses the weights the environment paid with; () = the
+    SUMO environment's defaults."""
 
     @property
     def act_dim(self) -> int:
@@ -146,6 +162,8 @@ class AgentBatch:
     order_key: np.ndarray
     """(A,) position along the road [m] (distance driven since entering; larger is ahead);
     used by Bi-AC's ordering chain."""
+    ids: tuple[str, ...] = ()
+    """The agent (vehicle) ids of the rows when known (an expert driving them needs them)."""
 
     def __len__(self) -> int:
         return len(self.keys)

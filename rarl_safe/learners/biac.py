@@ -110,10 +110,23 @@ class BiAC(OnPolicyBase):
             return np.asarray(int(out.argmax()))
         return np.asarray(int(torch.multinomial(torch.softmax(out, -1), 1, generator=self.gen)))
 
+    def context_features(self, obs: np.ndarray, risk: np.ndarray,
+                         extra: np.ndarray | None) -> torch.Tensor:
+        """Each row's own actor: the leader's trunk on leader rows, the follower's (with its
+        leader's action) on follower rows; ``extra`` = the rows' ``lead_in``."""
+        x = torch.from_numpy(self.obs_norm(obs))
+        lead = self.leader_actor.features(x)
+        if extra is None:
+            return lead
+        lead_in = torch.from_numpy(np.asarray(extra, dtype=np.float32))
+        fol = self.actor.features(torch.cat([x, lead_in], dim=1))
+        return torch.where((lead_in[:, -1] > 0.5)[:, None], fol, lead)
+
     @torch.no_grad()
     def predict_context(self, batch: AgentBatch) -> np.ndarray:
-        # the leader actor's representation (no leader action needed), for every agent
-        feats = self.leader_actor.features(torch.from_numpy(self.obs_norm(batch.obs)))
+        # the chain's deterministic actions give each follower its leader's action
+        lead_in = self.act(batch, deterministic=True).extras["lead_in"]
+        feats = self.context_features(batch.obs, batch.risk, lead_in)
         return self.context_head.predict(feats).numpy().astype(np.int64)
 
     def update(self) -> dict[str, float]:

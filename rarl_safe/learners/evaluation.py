@@ -14,8 +14,13 @@ Metrics (one dict per evaluation; docs/learners/index.md):
   summed over the environment's steps (the few SUMO steps the environment advances on its
   own while no controlled vehicle is present are not seen);
 * ``throughput_veh_per_h``: mean over episodes of the vehicles per hour past the scenario's
-  measurement edges (summed over edges); ``mean_speed_mps``: mean over controlled
-  vehicle-steps; ``travel_time_s``: mean time an agent spent in the episode;
+  measurement edges (summed over edges), counted only after ``warmup_s`` (the window from the
+  first step at or after ``warmup_s`` to the last step: an empty network's first minute
+  would count its filling, not its flow; docs/learners/rewards.md checks that ``idm``'s
+  count matches the inflow); ``mean_speed_mps``: mean over controlled vehicle-steps after
+  ``warmup_s``; ``travel_time_s``: mean time an agent spent in the episode; collisions and
+  costs count over the whole episode (every crash counts);
+* ``per_episode``: the per-episode values of the keys above (same seeds for every policy);
 * ``context_accuracy``: the context head's accuracy on the labelled agent-steps;
 * ``intervention_rate``: share of agent-steps the shield changed; ``fallback_steps``:
   agent-steps on the shield's fallback.
@@ -31,9 +36,12 @@ from rarl_safe.learners.base import Algorithm
 from rarl_safe.learners.rollout import Collector, scenario_env
 
 
-def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
-             cost_limit: float, learn_from: str) -> dict[str, Any]:
-    """Run ``episodes`` evaluation episodes of ``algo`` on ``env`` (closed afterwards)."""
+def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
+             cost_limit: float, learn_from: str, warmup_s: float = 0.0,
+             seeds: list[int] | None = None) -> dict[str, Any]:
+    """Run ``episodes`` evaluation episodes of ``algo`` (a learner or an
+    :class:`~rarl_safe.learners.expert.ExpertPolicy`) on ``env`` (closed afterwards), episode
+    ``k`` on seed ``seeds[k]`` (default ``seed_base + k``)."""
     from rarl_safe.shielded_sumo.closed_loop import FaultJudge
     from scenarios.drivers import is_av_type
 
@@ -47,11 +55,19 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
     throughput: list[float] = []
     alive_s: list[float] = []
     inner = scenario_env(env)
+    seed_list = list(seeds) if seeds is not None else [seed_base + k for k in range(episodes)]
+    per_episode: dict[str, list[float]] = {"seed": [], "collisions_total": [],
+                                           "collisions_at_fault": [], "mean_speed_mps": [],
+                                           "throughput_veh_per_h": [], "cost_mean": [],
+                                           "return_mean": []}
     try:
-        for k in range(episodes):
+        for seed in seed_list:
             col = Collector(env, np.random.default_rng(0), learn_from=learn_from,
                             cost_limit=cost_limit)
-            col.obs, col.infos = env.reset(seed=seed_base + k)
+            col.obs, col.infos = env.reset(seed=seed)
+            window: list[tuple[float, int]] = []  # (time, loop count) at the window's ends
+            ep_speed = ep_n = 0.0
+            ep_coll = (tot["collisions_total"], tot["collisions_at_fault"])
             col.running = bool(env.agents)
             judge = FaultJudge()
             seen = 0
@@ -66,11 +82,14 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
                     sc = inner.world.scene
                     judge.observe(sc)
                     vkm += float(sc.speed_mps.sum()) * inner.world.dt / 1000.0
-                    speed_sum += float(sc.speed_mps[sc.controlled].sum())
-                    speed_n += int(sc.controlled.sum())
+                    if inner.world.time_s >= warmup_s - 1e-9:
+                        ep_speed += float(sc.speed_mps[sc.controlled].sum())
+                        ep_n += int(sc.controlled.sum())
+                        point = (inner.world.time_s, sum(inner.world.loop_counts().values()))
+                        window = [window[0] if window else point, point]
                 labels = np.array([int(col.infos.get(a, {}).get("context", -1))
                                    for a in agents], dtype=np.int64)
-                if len(agents):
+                if len(agents) and getattr(algo, "predicts_context", True):
                     pred = algo.predict_context(batch)
                     keep = labels >= 0
                     ctx_ok += int((pred[keep] == labels[keep]).sum())
@@ -100,7 +119,23 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
                     costs.append(s["cost_mean"])
                     agent_costs += list(col.log.costs.values())
                     thr = end["env_stats"].get("throughput_vph", {})
-                    throughput.append(float(sum(thr.values())) if thr else 0.0)
+                    if inner is not None and warmup_s > 0:
+                        span = window[-1][0] - window[0][0] if window else 0.0
+                        throughput.append((window[-1][1] - window[0][1]) * 3600.0 / span
+                                          if span > 0 else 0.0)
+                    else:
+                        throughput.append(float(sum(thr.values())) if thr else 0.0)
+                    speed_sum += ep_speed
+                    speed_n += int(ep_n)
+                    for key, value in (("seed", seed), ("return_mean", s["return_mean"]),
+                                       ("cost_mean", s["cost_mean"]),
+                                       ("throughput_veh_per_h", throughput[-1]),
+                                       ("mean_speed_mps", ep_speed / ep_n if ep_n else 0.0),
+                                       ("collisions_total",
+                                        tot["collisions_total"] - ep_coll[0]),
+                                       ("collisions_at_fault",
+                                        tot["collisions_at_fault"] - ep_coll[1])):
+                        per_episode[key].append(float(value))
             dt = col.spec.dt_s
             alive_s += [n * dt for n in steps_alive.values()]
     finally:
@@ -117,4 +152,5 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
         "travel_time_s": float(np.mean(alive_s)) if alive_s else 0.0,
         "context_accuracy": ctx_ok / ctx_n if ctx_n else float("nan"),
         "intervention_rate": intervened / agent_steps if agent_steps else 0.0,
+        "warmup_s": warmup_s, "per_episode": per_episode,
     }

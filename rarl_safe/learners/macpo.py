@@ -12,8 +12,10 @@ fixed agent to own a network) "agents updated sequentially" is read as follows
   of the shared parameters computed from that group's own samples only;
 * the HAPPO factor of a row at env step ``t`` is ``M_t = prod_j pi_new(a_j|o_j) /
   pi_old(a_j|o_j)`` over the rows ``j`` of the groups already updated at the same step ``t``
-  (``pi_new`` = the shared policy right after that group's step), detached, multiplying the
-  group's reward and cost advantages (Kuba et al. 2022, eq. 11 / MACPO eq. 9);
+  (``pi_new`` = the shared policy right after that group's step), detached, clipped to
+  ``[1 / (1 + happo_clip), 1 + happo_clip]`` (a product over every row of a step can
+  otherwise explode or vanish, with tens of agents per step), multiplying the group's reward
+  and cost advantages (Kuba et al. 2022, eq. 11 / MACPO eq. 9);
 * the constraint value of group ``k`` is that of the joint policy so far:
   ``c_k = c + mean_k((M rho - 1) A_c)`` at the start of its step, ``c`` the measured
   per-step constraint value below. Later groups' steps move the shared parameters of earlier
@@ -30,8 +32,9 @@ value (as the CPO authors' code): ``J_c`` the mean cost of the agent-episodes co
 since the last update, ``L`` their mean length (before any completes: the rollout's mean
 per-step cost minus ``d`` over the mean agent rows per key).
 
-The context head (contract C2) is trained on the actor's features, detached: an Adam step
-on the trunk would move the policy outside the trust region.
+The context head (contract C2) is trained on the actor's features, detached, on the schedule
+every method shares (:mod:`rarl_safe.learners.common.context`): an Adam step on the trunk
+would move the policy outside the trust region.
 """
 
 from __future__ import annotations
@@ -75,6 +78,8 @@ class MACPOConfig(OnPolicyConfig):
     """Line-search tries before the step is rejected (parameters kept)."""
     agent_groups: int = 2
     """Agent groups updated sequentially per update (random order, HAPPO factor)."""
+    happo_clip: float = 0.5
+    """The HAPPO factor M is clipped to [1 / (1 + happo_clip), 1 + happo_clip]."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -85,6 +90,8 @@ class MACPOConfig(OnPolicyConfig):
             raise ValueError(f"cg_iters ({self.cg_iters}), max_backtracks "
                              f"({self.max_backtracks}) and agent_groups "
                              f"({self.agent_groups}) must be >= 1")
+        if self.happo_clip <= 0:
+            raise ValueError(f"happo_clip must be > 0, got {self.happo_clip}")
         if not 0.0 < self.backtrack_coeff < 1.0:
             raise ValueError(f"backtrack_coeff must be in (0, 1), got {self.backtrack_coeff}")
 
@@ -95,9 +102,6 @@ class MACPO(OnPolicyBase):
 
     def __init__(self, config: MACPOConfig, env_spec: EnvSpec, *, seed: int) -> None:
         super().__init__(config, env_spec, seed=seed)
-        # the context head learns alone (detached features); the actor moves by CPO steps
-        self.actor_opt = torch.optim.Adam(self.context_head.parameters(), lr=config.lr_actor,
-                                          eps=1e-5)
         self._ep_len: dict[int, int] = {}
         self._done_lens: list[int] = []
         self.last_c = float("nan")
@@ -150,7 +154,7 @@ class MACPO(OnPolicyBase):
             rows = np.flatnonzero(np.isin(raw["keys"], group))
             rows_t = torch.from_numpy(rows)
             obs, act, old_logp = b["obs"][rows_t], b["actions"][rows_t], b["old_logp"][rows_t]
-            m = torch.from_numpy(np.exp(log_m[step_of_row[rows]])).float()
+            m = torch.from_numpy(happo_factor(log_m[step_of_row[rows]], c.happo_clip)).float()
             # constraint value of the joint policy so far: c + mean((M rho - 1) A_c)
             case, ok, kl = self._cpo_group_step(obs, act, old_logp, m * adv_r[rows_t],
                                                 m * adv_c[rows_t],
@@ -162,23 +166,22 @@ class MACPO(OnPolicyBase):
             with torch.no_grad():
                 new_logp = self.actor.log_prob(self._dist(obs), act)
             np.add.at(log_m, step_of_row[rows], (new_logp - old_logp).double().numpy())
-        # ---- reward and cost critics (and the context head) on the rollout ----
+        # ---- reward and cost critics on the rollout ----
         for _ in range(c.epochs):
             for mb in self.minibatches(len(adv_r)):
                 v_loss = 0.5 * ((self.critic(b["state"][mb]) - b["ret_t"][mb]).pow(2).mean()
                                 + (self.cost_critic(b["state"][mb])
                                    - b["cret_t"][mb]).pow(2).mean())
                 self.step(self.critic_opt, v_loss, self.critic_opt.param_groups[0]["params"])
-                with torch.no_grad():
-                    feats = self.actor.features(b["obs"][mb])
-                ctx = self.context_head.loss(feats, b["context"][mb])
-                self.step(self.actor_opt, ctx, self.context_head.parameters())
-                stats["value_loss"], stats["context_loss"] = v_loss.item(), ctx.item()
+                stats["value_loss"] = v_loss.item()
+        stats["context_loss"] = self.context.last_loss
         stats.update({"cpo_case_mean": float(np.mean(cases)),
                       "cpo_infeasible_groups": float(np.sum(np.asarray(cases) <= 1)),
                       "line_search_accepted": float(np.mean(accepted)),
                       "kl": float(np.mean(kls)),
-                      "happo_log_factor_abs_mean": float(np.abs(log_m).mean())})
+                      "happo_log_factor_abs_mean": float(np.abs(log_m).mean()),
+                      "happo_clipped_share": float(np.mean(
+                          np.abs(log_m) > np.log1p(c.happo_clip)))})
         return {**stats, **self.finish_update()}
 
     def _cpo_group_step(self, obs: Tensor, act: Tensor, old_logp: Tensor, a_r: Tensor,
@@ -231,6 +234,12 @@ class MACPO(OnPolicyBase):
                                 strict=True))
         self._done_lens = state["done_lens"].tolist()
         self.last_c = float(state["last_c"])
+
+
+def happo_factor(log_m: np.ndarray, clip: float) -> np.ndarray:
+    """``M = exp(sum of log-ratios)`` clipped to ``[1 / (1 + clip), 1 + clip]``."""
+    bound = float(np.log1p(clip))
+    return np.exp(np.clip(np.asarray(log_m, dtype=np.float64), -bound, bound))
 
 
 def _detached(dist: Any, continuous: bool) -> Any:

@@ -48,10 +48,14 @@ def env_spec_of(env: Any) -> EnvSpec:
     space = env.action_space("")
     inner = scenario_env(env)
     dt = float(inner.world.dt) if inner is not None else 0.1
+    base = getattr(env, "unwrapped", env)
+    weights = tuple(float(w) for w in getattr(inner if inner is not None else base,
+                                              "weights", ()))
     if hasattr(space, "n"):
-        return EnvSpec(obs_dim, 2 * obs_dim, "discrete", n_actions=int(space.n), dt_s=dt)
+        return EnvSpec(obs_dim, 2 * obs_dim, "discrete", n_actions=int(space.n), dt_s=dt,
+                       reward_weights=weights)
     return EnvSpec(obs_dim, 2 * obs_dim, "continuous", tuple(float(x) for x in space.low),
-                   tuple(float(x) for x in space.high), dt_s=dt)
+                   tuple(float(x) for x in space.high), dt_s=dt, reward_weights=weights)
 
 
 def scenario_env(env: Any) -> Any:
@@ -128,7 +132,7 @@ class Collector:
         risk = np.array([float(self.infos.get(a, {}).get("risk", 0.0)) for a in agents])
         keys = np.array([self._key(a) for a in agents], dtype=np.int64)
         order = np.array([self.odometer_m.get(a, 0.0) for a in agents])
-        return agents, AgentBatch(obs, centralised(obs), risk, keys, order)
+        return agents, AgentBatch(obs, centralised(obs), risk, keys, order, ids=tuple(agents))
 
     def step(self, act: ActFn, env_steps: int) -> tuple[Transition | None, dict[str, Any] | None]:
         """One env step (resetting first if no episode runs). Returns the transition and,

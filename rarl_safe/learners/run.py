@@ -62,6 +62,14 @@ class RunSpec:
     av_share: float = 0.3
     n_workers: int = 1
     config_overrides: Mapping[str, Any] = field(default_factory=dict)
+    init: str | None = None
+    """Directory of a ``rarl-safe pretrain`` run whose demonstrations the method is fitted
+    to before RL (:func:`rarl_safe.learners.warmstart.warm_start`); None = random init."""
+    eval_warmup_s: float = 90.0
+    """SUMO evaluations: seconds before throughput and speed are measured (fills the
+    network; docs/learners/rewards.md)."""
+    eval_measure_s: float = 120.0
+    """SUMO evaluations: seconds measured after the warm-up (episode = warm-up + this)."""
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -89,7 +97,43 @@ class RunSpec:
 
 
 def method_config(spec: RunSpec) -> Any:
-    return load_config(method_module(spec.method).CONFIG, spec.method, spec.config_overrides)
+    """The method's config with the spec's overrides; unless ``cost_limit`` is overridden,
+    the limit calibrated for the scenario's family and demand (configs/cost_limits.toml)."""
+    config = load_config(method_module(spec.method).CONFIG, spec.method, spec.config_overrides)
+    if "cost_limit" not in spec.config_overrides:
+        limit = calibrated_cost_limit(spec.scenario, spec.demand)
+        if limit is not None:
+            config = dataclasses.replace(config, cost_limit=limit)
+    return config
+
+
+def calibrated_cost_limit(scenario: str, demand: str) -> float | None:
+    """The per-agent episode cost limit calibrated from what ``idm`` accrues
+    (benchmarks/learner_calibration.py; docs/learners/rewards.md); None when the scenario's
+    family or the demand has no entry (the toy task)."""
+    import tomllib
+
+    from rarl_safe.learners.toy import TOY_SCENARIO
+
+    if scenario == TOY_SCENARIO:
+        return None
+    from scenarios.registry import get_spec
+
+    path = Path(__file__).parent / "configs" / "cost_limits.toml"
+    if not path.exists():
+        return None
+    table = tomllib.loads(path.read_text())
+    got = table.get(get_spec(scenario).family, {}).get(demand)
+    return None if got is None else float(got)
+
+
+def eval_episode_s(spec: RunSpec) -> float:
+    """Length of an evaluation episode: warm-up + measurement (SUMO), the training length
+    on the toy task."""
+    from rarl_safe.learners.toy import TOY_SCENARIO
+
+    return spec.episode_s if spec.scenario == TOY_SCENARIO else (
+        spec.eval_warmup_s + spec.eval_measure_s)
 
 
 def make_algorithm(spec: RunSpec, config: Any, env: Any, seed: int) -> Algorithm:
@@ -97,10 +141,11 @@ def make_algorithm(spec: RunSpec, config: Any, env: Any, seed: int) -> Algorithm
     return algo
 
 
-def make_run_env(spec: RunSpec, config: Any, seed: int) -> Any:
+def make_run_env(spec: RunSpec, config: Any, seed: int, episode_s: float | None = None) -> Any:
     cls = method_module(spec.method).ALGORITHM
     return build_env(spec.scenario, demand=spec.demand, seed=seed, shield=spec.shield,
-                     action_type=cls.action_type, episode_s=spec.episode_s,
+                     action_type=cls.action_type,
+                     episode_s=spec.episode_s if episode_s is None else episode_s,
                      av_share=spec.av_share, intervention_cost=config.intervention_cost)
 
 
@@ -196,6 +241,11 @@ class Trainer:
         self.rng = np.random.default_rng([spec.seed, 0x7EA1])
         self.env = make_run_env(spec, self.config, spec.seed)
         self.algo = make_algorithm(spec, self.config, self.env, spec.seed)
+        self.warm_start: dict[str, float] = {}
+        if spec.init is not None:  # a restored checkpoint overwrites this (it is in there)
+            from rarl_safe.learners.warmstart import load_demos, warm_start
+
+            self.warm_start = warm_start(self.algo, load_demos(Path(spec.init)))
         self.collector = Collector(self.env, self.rng, learn_from=self.config.learn_from,
                                    cost_limit=self.config.cost_limit)
         self.st = TrainerState(next_eval=spec.eval_every_steps)
@@ -260,10 +310,13 @@ class Trainer:
     def evaluate(self) -> None:
         from rarl_safe.learners.evaluation import evaluate
 
-        env = make_run_env(self.spec, self.config, self.spec.eval_seed_base)
+        env = make_run_env(self.spec, self.config, self.spec.eval_seed_base,
+                           eval_episode_s(self.spec))
+        warmup = 0.0 if eval_episode_s(self.spec) == self.spec.episode_s else \
+            self.spec.eval_warmup_s
         ev = evaluate(self.algo, env, episodes=self.spec.eval_episodes,
                       seed_base=self.spec.eval_seed_base, cost_limit=self.config.cost_limit,
-                      learn_from=self.config.learn_from)
+                      learn_from=self.config.learn_from, warmup_s=warmup)
         ev = {"env_steps": self.st.env_steps, **{k: _finite(v) for k, v in ev.items()}}
         self.st.evaluations.append(ev)
         w = self.writer()
@@ -329,10 +382,11 @@ class Trainer:
         if not self.st.evaluations or self.st.evaluations[-1]["env_steps"] != self.st.env_steps:
             self.evaluate()
         self.st.wall_s += time.perf_counter() - t0
+        self.checkpoint()  # the final policy (rarl-safe evaluate / shield policy:RUN_DIR)
         result = {"spec": self.spec.as_dict(), "config": config_to_dict(self.config),
                   "versions": versions(), "git_revision": git_revision(),
                   "evaluations": self.st.evaluations, "train_log": self.st.train_log,
-                  "wall_s": self.st.wall_s}
+                  "wall_s": self.st.wall_s, "warm_start": self.warm_start}
         write_atomic(self.run_dir / "result.json", json.dumps(result, indent=1))
         self.report()
         return result

@@ -57,6 +57,8 @@ class ToyConstrainedEnv(ParallelEnv[str, np.ndarray, Any]):
             self._act_space = spaces.Discrete(3 * len(ACCEL_LEVELS_MPS2))
             self.a_max = max(ACCEL_LEVELS_MPS2)
         self.possible_agents = list(LIFETIMES)
+        #: the weights of its reward terms (progress, comfort, lane change, danger, arrival)
+        self.weights = np.array([1.0, 0.0, 0.05, 2.0, 0.0])
         self.agents: list[str] = []
         self.t = 0
         self._ctx: dict[str, int] = {}

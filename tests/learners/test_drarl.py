@@ -54,25 +54,41 @@ def test_soft_update_and_convergence_check() -> None:
     assert not is_converged(np.full(5, 3.0), 10, 0.01)  # window not full yet
 
 
-def test_exploration_follows_risk_and_decays() -> None:
-    algo = _algo(eps_start=1.0, eps_end=0.1, eps_decay_steps=100, eps_floor=0.0)
+def test_exploration_rises_with_risk_along_a_logistic_and_decays() -> None:
+    algo = _algo(eps_start=1.0, eps_end=0.1, eps_decay_steps=100, eps_risk_gain=0.5,
+                 eta={"risk_mid": 0.3, "risk_width": 0.05})
+    risk = np.linspace(0.0, 1.0, 21)
+    algo.env_steps = 1000  # decayed: eps_t = 0.1
+    eps = algo.epsilon(risk)
+    assert np.all(np.diff(eps) >= 0) and eps[-1] > eps[0]
+    # the logistic: halfway at the midpoint, saturating at eps_t + (1 - eps_t) gain
+    assert algo.epsilon(np.array([0.3]))[0] == pytest.approx(0.1 + 0.9 * 0.5 * 0.5)
+    assert eps[-1] == pytest.approx(0.1 + 0.9 * 0.5, abs=1e-4)
+    assert eps[0] == pytest.approx(0.1, abs=1e-2)
+    algo.env_steps = 50
+    assert algo.epsilon(np.zeros(1))[0] == pytest.approx(0.55, abs=1e-2)
+    # acting at high risk after the decay explores about half the time, at risk 0 rarely
+    algo.env_steps = 1000
+    hi = algo.act(_batch(400, 1.0)).extras["explored"].mean()
+    lo = algo.act(_batch(400, 0.0, key0=1000)).extras["explored"].mean()
+    assert hi > 0.3 > 0.15 > lo
+
+
+def test_risk_decreasing_option_keeps_the_reversal() -> None:
+    algo = _algo(eps_start=1.0, eps_end=0.1, eps_decay_steps=100, eps_floor=0.0,
+                 explore_schedule="risk-decreasing")
     risk = np.linspace(0.0, 1.0, 11)
     eps = algo.epsilon(risk)
     assert eps[0] == pytest.approx(1.0) and eps[-1] == pytest.approx(0.0)
     assert np.all(np.diff(eps) < 0)
-    algo.env_steps = 50
-    assert algo.epsilon(np.zeros(1))[0] == pytest.approx(0.55)
     algo.env_steps = 1000
     assert algo.epsilon(np.zeros(1))[0] == pytest.approx(0.1)
-    # acting: at risk 0 with eps 1 every action is random, at risk 1 with floor 0 none is
-    algo.env_steps = 0
-    out = algo.act(_batch(200, 0.0))
-    assert out.extras["explored"].all()
-    assert len(np.unique(out.actions)) > 10
     out = algo.act(_batch(50, 1.0, key0=1000))
     assert not out.extras["explored"].any()
     greedy = algo.act(_batch(50, 1.0, key0=2000), deterministic=True).actions
     np.testing.assert_array_equal(out.actions, greedy)
+    with pytest.raises(ValueError, match="explore_schedule"):
+        _algo(explore_schedule="sometimes")
 
 
 def test_record_stores_the_risk_weighted_reward() -> None:

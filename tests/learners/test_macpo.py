@@ -5,6 +5,7 @@ every step inside it and applies the HAPPO factor."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from rarl_safe.learners.base import AgentBatch, EnvSpec, Transition
@@ -91,3 +92,13 @@ def test_update_over_agent_groups() -> None:
     # 6 agents ending their episodes: c from their mean cost over their length
     assert np.isfinite(stats["c"])
     assert not algo.ready_to_update()
+
+
+def test_happo_factor_is_clipped() -> None:
+    from rarl_safe.learners.macpo import happo_factor
+
+    log_m = np.array([-50.0, -0.1, 0.0, 0.2, 50.0])
+    m = happo_factor(log_m, 0.5)
+    assert m[0] == pytest.approx(1 / 1.5) and m[-1] == pytest.approx(1.5)
+    np.testing.assert_allclose(m[1:4], np.exp(log_m[1:4]))
+    assert np.all(np.isfinite(happo_factor(np.array([1e6, -1e6]), 0.5)))

@@ -90,16 +90,18 @@ def test_split_and_weighting() -> None:
     rewards = terms @ weights.vector()  # what the environment pays
     costs = np.array([0.0, 2.0])
     r_eff, r_safe = split_reward(rewards, terms, costs, cost_weight=0.5)
-    np.testing.assert_allclose(r_eff, [1.0 - weights.lane_change, 0.5])
+    np.testing.assert_allclose(r_eff, [weights.progress - weights.lane_change,
+                                       0.5 * weights.progress])
     np.testing.assert_allclose(r_safe, [0.0, -weights.collision - 1.0])
     # the split partitions the environment reward (plus the cost penalty)
     np.testing.assert_allclose(r_eff + r_safe + 0.5 * costs, rewards)
     # another collision weight (the toy task's 1): the remainder carries it
-    toy = terms @ np.array([1.0, 0.05, 0.05, 1.0, 1.0])
-    _, r_safe_toy = split_reward(toy, terms, np.zeros(2), cost_weight=0.5)
+    toy_w = np.array([1.0, 0.05, 0.05, 1.0, 1.0])
+    toy = terms @ toy_w
+    _, r_safe_toy = split_reward(toy, terms, np.zeros(2), cost_weight=0.5, weights=toy_w)
     np.testing.assert_allclose(r_safe_toy, [0.0, -1.0])
     np.testing.assert_allclose(risk_weighted_reward(r_eff, r_safe, np.array([1.0, 0.25])),
-                               [r_eff[0], 0.25 * 0.5 + 0.75 * r_safe[1]])
+                               [r_eff[0], 0.25 * r_eff[1] + 0.75 * r_safe[1]])
 
 
 def test_running_risk_is_the_exponential_average() -> None:

@@ -26,6 +26,7 @@ from rarl_safe.learners.base import (
     EnvSpec,
     Transition,
 )
+from rarl_safe.learners.common.context import ContextTrainer
 from rarl_safe.learners.common.gae import gae
 from rarl_safe.learners.common.networks import ContextHead, Critic, make_actor
 from rarl_safe.learners.common.normalise import ObsNormaliser, ValueNormaliser
@@ -93,8 +94,11 @@ class OnPolicyBase(Algorithm):
         self.critic = Critic(es.state_dim + critic_extra_dim, h, self.gen)
         self.cost_critic = (Critic(es.state_dim + critic_extra_dim, h, self.gen)
                             if self.use_cost_critic else None)
-        self.actor_opt = adam([*self.actor.parameters(), *self.context_head.parameters()],
-                              config.lr_actor)
+        self.actor_opt = adam(self.actor.parameters(), config.lr_actor)
+        self.context = ContextTrainer(
+            self.context_head, self.context_features, lr=config.context_lr,
+            epochs=config.context_epochs, minibatch_rows=config.context_minibatch_rows,
+            every_steps=config.context_every_steps, coef=config.context_coef, gen=self.gen)
         critics = [*self.critic.parameters()] + (
             [*self.cost_critic.parameters()] if self.cost_critic is not None else [])
         self.critic_opt = adam(critics, config.lr_critic)
@@ -130,12 +134,18 @@ class OnPolicyBase(Algorithm):
             a = self.actor.sample(dist, self.gen)  # type: ignore[arg-type]
         return ActOutput(self.from_norm_action(a.numpy().astype(np.float64)))
 
+    def context_features(self, obs: np.ndarray, risk: np.ndarray,
+                         extra: np.ndarray | None) -> torch.Tensor:
+        """The representation the context head reads: the actor's trunk features."""
+        return self.actor.features(torch.from_numpy(self.obs_norm(obs)))
+
     @torch.no_grad()
     def predict_context(self, batch: AgentBatch) -> np.ndarray:
-        feats = self.actor.features(torch.from_numpy(self.obs_norm(batch.obs)))
+        feats = self.context_features(batch.obs, batch.risk, None)
         return self.context_head.predict(feats).numpy().astype(np.int64)
 
     def record(self, tr: Transition) -> None:
+        self.record_context(tr)
         self.storage.add_transition(tr)
         for k, c, end in zip(tr.batch.keys.tolist(), tr.costs.tolist(),
                              (tr.terminated | tr.truncated).tolist(), strict=True):
@@ -145,6 +155,10 @@ class OnPolicyBase(Algorithm):
                 self._done_costs.append(total)
             else:
                 self._ep_cost[k] = total
+
+    def record_context(self, tr: Transition) -> None:
+        self.context.record(tr.batch.obs, tr.batch.risk, tr.context,
+                            tr.extras.get("lead_in"))
 
     def ready_to_update(self) -> bool:
         return len(self.storage) >= self.config.rollout_steps
@@ -199,7 +213,9 @@ class OnPolicyBase(Algorithm):
                           actor: nn.Module | None = None,
                           ) -> tuple[torch.Tensor, dict[str, float]]:
         """PPO's clipped surrogate (Schulman et al. 2017, eq. 7) with the joint log-prob,
-        minus the entropy bonus, plus the context cross-entropy; returns (loss, stats)."""
+        minus the entropy bonus; returns (loss, stats). (The context head trains apart, on
+        the shared schedule of :mod:`~rarl_safe.learners.common.context`; ``context`` is
+        kept for the callers' signature.)"""
         c = self.config
         pi: Any = self.actor if actor is None else actor
         feats = pi.features(obs)
@@ -208,10 +224,10 @@ class OnPolicyBase(Algorithm):
         ratio = torch.exp(logp - old_logp)
         surr = torch.min(ratio * adv, torch.clamp(ratio, 1 - c.clip_ratio, 1 + c.clip_ratio) * adv)
         ent = pi.entropy(dist).mean()
-        ctx = self.context_head.loss(feats, context)
-        loss = -surr.mean() - c.entropy_coef * ent + c.context_coef * ctx
+        loss = -surr.mean() - c.entropy_coef * ent
         kl = (old_logp - logp).mean().item()
-        return loss, {"entropy": ent.item(), "context_loss": ctx.item(), "approx_kl": kl}
+        return loss, {"entropy": ent.item(), "context_loss": self.context.last_loss,
+                      "approx_kl": kl}
 
     def step(self, opt: torch.optim.Optimizer, loss: torch.Tensor, params: Any) -> None:
         opt.zero_grad()
@@ -255,7 +271,7 @@ class OnPolicyBase(Algorithm):
             "ep_cost_keys": torch.tensor(keys, dtype=torch.int64),
             "ep_cost_vals": torch.tensor([self._ep_cost[k] for k in keys], dtype=torch.float64),
             "done_costs": torch.tensor(self._done_costs, dtype=torch.float64),
-            "extra": self.extra_state(),
+            "extra": self.extra_state(), "context": self.context.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -273,6 +289,7 @@ class OnPolicyBase(Algorithm):
                                  strict=True))
         self._done_costs = state["done_costs"].tolist()
         self.load_extra_state(state["extra"])
+        self.context.load_state_dict(state["context"])
 
     def policy_state(self) -> dict[str, Any]:
         return {"modules": {k: m.state_dict() for k, m in self.modules().items()},

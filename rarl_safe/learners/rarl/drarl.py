@@ -12,10 +12,14 @@
 * Running risk estimate (seed): ``rbar <- rbar + beta (r - rbar)`` per agent, advanced once
   per acting step; it drives the exploration (eq. 11), which so does not flicker with one
   noisy posterior.
-* Exploration (seed eq. 11): epsilon-greedy with ``eps(rbar) = eps_floor + (eps_t -
-  eps_floor)(1 - rbar)``: ``eps_t`` decays linearly from ``eps_start`` to ``eps_end`` over
-  ``eps_decay_steps`` env steps and is scaled down by the agent's running risk, so an agent
-  in danger explores less (at risk 1 it explores with ``eps_floor`` only).
+* Exploration (seed eq. 11): epsilon-greedy whose probability rises with the agent's running
+  risk along a logistic: ``eps(rbar) = eps_t + (1 - eps_t) eps_risk_gain sigma((rbar -
+  risk_mid) / risk_width)`` (``sigma`` the logistic function, midpoint and width those of the
+  calibrated eta schedule, so exploration moves over the risks actually seen); ``eps_t``
+  decays linearly from ``eps_start`` to ``eps_end`` over ``eps_decay_steps`` env steps.
+  ``explore_schedule = "risk-decreasing"`` keeps the earlier reversal, ``eps_floor + (eps_t -
+  eps_floor)(1 - rbar)`` (an agent in danger explores less), as a measured option
+  (docs/learners/rarl.md).
 * Target (seed): ``y = R + gamma (1 - d)(1 - r') max_a' Q_target(S', a')`` with ``d`` the
   termination flag and ``r'`` the posterior risk of the next state. Reading: ``r'`` acts as
   a soft termination probability, the chance that the episode ends in a crash from ``S'``,
@@ -26,7 +30,9 @@
   ``converged = 1`` once its spread over the last ``convergence_window`` updates is below
   ``convergence_tol`` x (1 + |mean|), and the env step when that first happened. It does
   not stop training: the run's budget is the RunSpec's.
-* Context head on the Q-network's trunk, its cross-entropy added to the TD loss.
+* Context head on the Q-network's trunk features, detached, on the schedule every method
+  shares (:mod:`rarl_safe.learners.common.context`; it used to add its cross-entropy to every
+  TD step, about 6x the head steps per sample of the PPO family).
 """
 
 from __future__ import annotations
@@ -48,12 +54,14 @@ from rarl_safe.learners.base import (
     EnvSpec,
     Transition,
 )
+from rarl_safe.learners.common.context import ContextTrainer
 from rarl_safe.learners.common.networks import MLP, ContextHead
 from rarl_safe.learners.common.normalise import ObsNormaliser
 from rarl_safe.learners.rarl.replay import ReplayBuffer
 from rarl_safe.learners.rarl.shaping import (
     EtaSchedule,
     RunningRisk,
+    env_weights,
     risk_weighted_reward,
     split_reward,
 )
@@ -84,7 +92,11 @@ class DRARLConfig(CommonConfig):
     eps_decay_steps: int = 5_000
     """Env steps of the linear decay from eps_start to eps_end."""
     eps_floor: float = 0.01
-    """Exploration probability at risk 1 (eq. 11)."""
+    """Exploration probability at risk 1 of the ``risk-decreasing`` schedule (eq. 11)."""
+    explore_schedule: str = "logistic"
+    """'logistic' (the seed's eq. 11: exploration rises with risk) or 'risk-decreasing'."""
+    eps_risk_gain: float = 0.3
+    """Share of the remaining probability ``1 - eps_t`` added at high risk (logistic)."""
     risk_beta: float = 0.2
     """Step size beta of the running risk estimate (drives the exploration, eq. 11)."""
     cost_weight: float = 1.0
@@ -112,6 +124,11 @@ class DRARLConfig(CommonConfig):
                              f", learning_starts={self.learning_starts}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+        if self.explore_schedule not in ("logistic", "risk-decreasing"):
+            raise ValueError(f"explore_schedule must be 'logistic' or 'risk-decreasing', got "
+                             f"{self.explore_schedule!r}")
+        if not 0.0 <= self.eps_risk_gain <= 1.0:
+            raise ValueError(f"eps_risk_gain must be in [0, 1], got {self.eps_risk_gain}")
         if not 0.0 <= self.eps_floor <= min(self.eps_start, self.eps_end) <= 1.0:
             raise ValueError(f"need 0 <= eps_floor <= eps_start, eps_end <= 1, got "
                              f"{self.eps_floor}, {self.eps_start}, {self.eps_end}")
@@ -145,8 +162,11 @@ class DRARL(Algorithm):
         self.q_target = QNetwork(es.obs_dim + 1, es.n_actions, h, self.gen)
         self.q_target.load_state_dict(self.q.state_dict())
         self.context_head = ContextHead(self.q.mlp.feature_dim, es.n_contexts, self.gen)
-        self.opt = torch.optim.Adam([*self.q.parameters(), *self.context_head.parameters()],
-                                    lr=config.lr)
+        self.opt = torch.optim.Adam(self.q.parameters(), lr=config.lr)
+        self.context = ContextTrainer(
+            self.context_head, self.context_features, lr=config.context_lr,
+            epochs=config.context_epochs, minibatch_rows=config.context_minibatch_rows,
+            every_steps=config.context_every_steps, coef=config.context_coef, gen=self.gen)
         self.obs_norm = ObsNormaliser(es.obs_dim, config.obs_clip)
         self.buffer = ReplayBuffer(config.buffer_size, es.obs_dim)
         self.running_risk = RunningRisk(config.risk_beta)
@@ -172,7 +192,11 @@ class DRARL(Algorithm):
         c = self.config
         frac = min(self.env_steps / c.eps_decay_steps, 1.0)
         eps_t = c.eps_start + frac * (c.eps_end - c.eps_start)
-        return c.eps_floor + (eps_t - c.eps_floor) * (1.0 - np.clip(running_risk, 0.0, 1.0))
+        r = np.clip(np.asarray(running_risk, dtype=np.float64), 0.0, 1.0)
+        if c.explore_schedule == "risk-decreasing":
+            return c.eps_floor + (eps_t - c.eps_floor) * (1.0 - r)
+        z = (r - c.eta.risk_mid) / c.eta.risk_width
+        return eps_t + (1.0 - eps_t) * c.eps_risk_gain * 0.5 * (1.0 + np.tanh(z / 2.0))
 
     @torch.no_grad()
     def act(self, batch: AgentBatch, deterministic: bool = False) -> ActOutput:
@@ -189,19 +213,26 @@ class DRARL(Algorithm):
         actions = np.where(explore, rand.numpy().astype(np.int64), greedy)
         return ActOutput(actions, {"explored": explore, "run_risk": run_risk})
 
+    def context_features(self, obs: np.ndarray, risk: np.ndarray,
+                         extra: np.ndarray | None) -> torch.Tensor:
+        """The representation the context head reads: the Q-network's trunk features."""
+        return self.q(self.augmented(obs, risk))[1]
+
     @torch.no_grad()
     def predict_context(self, batch: AgentBatch) -> np.ndarray:
-        _, feats = self.q(self.augmented(batch.obs, batch.risk))
+        feats = self.context_features(batch.obs, batch.risk, None)
         return self.context_head.predict(feats).numpy().astype(np.int64)
 
     def record(self, tr: Transition) -> None:
         c, b = self.config, tr.batch
+        self.context.record(b.obs, b.risk, tr.context)
         done = tr.terminated | tr.truncated
         if "run_risk" in tr.extras:  # absent after a deterministic act: nothing advanced
             self.running_risk.set(b.keys, tr.extras["run_risk"], done)
         # ---- seed eq. 2: eta(r) R_eff + (1 - eta(r)) R_safe ----
         r_eff, r_safe = split_reward(tr.rewards, tr.reward_terms, tr.costs,
-                                     cost_weight=c.cost_weight)
+                                     cost_weight=c.cost_weight,
+                                     weights=env_weights(self.env_spec.reward_weights))
         reward = risk_weighted_reward(r_eff, r_safe, c.eta(b.risk))
         self.buffer.add(obs=b.obs, risk=b.risk, action=np.asarray(tr.actions).reshape(-1),
                         reward=reward, next_obs=tr.next_obs, next_risk=tr.next_risk,
@@ -229,17 +260,15 @@ class DRARL(Algorithm):
                     torch.from_numpy(d["reward"]), torch.from_numpy(d["terminated"]),
                     torch.from_numpy(d["next_risk"]), self.q_target(s2)[0].max(-1).values,
                     c.gamma)
-            q_all, feats = self.q(s)
+            q_all, _ = self.q(s)
             q_sa = q_all.gather(1, torch.from_numpy(d["action"]).long()[:, None]).squeeze(1)
-            td = F.huber_loss(q_sa, y, delta=c.huber_delta)
-            ctx = self.context_head.loss(feats, torch.from_numpy(d["context"]).long())
-            loss = td + c.context_coef * ctx
+            loss = td = F.huber_loss(q_sa, y, delta=c.huber_delta)
             self.opt.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(self.opt.param_groups[0]["params"], c.max_grad_norm)
             self.opt.step()
             soft_update(self.q_target, self.q, c.tau)
-            stats = {"td_loss": td.item(), "context_loss": ctx.item(),
+            stats = {"td_loss": td.item(), "context_loss": self.context.last_loss,
                      "q_mean": float(q_all.detach().max(-1).values.mean())}
         self.pending -= c.train_every
         self.updates += 1
@@ -262,7 +291,8 @@ class DRARL(Algorithm):
                 "running_risk": self.running_risk.state_dict(), "gen": self.gen.get_state(),
                 "counters": torch.tensor([self.env_steps, self.pending, self.updates,
                                           self.converged_at], dtype=torch.int64),
-                "q_means": torch.tensor(list(self.q_means), dtype=torch.float64)}
+                "q_means": torch.tensor(list(self.q_means), dtype=torch.float64),
+                "context": self.context.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.q.load_state_dict(state["q"])
@@ -276,6 +306,7 @@ class DRARL(Algorithm):
         self.env_steps, self.pending, self.updates, self.converged_at = (
             int(v) for v in state["counters"].tolist())
         self.q_means = deque(state["q_means"].tolist(), maxlen=self.config.convergence_window)
+        self.context.load_state_dict(state["context"])
 
     def policy_state(self) -> dict[str, Any]:
         # workers act epsilon-greedily, which needs the running risk and the step count too

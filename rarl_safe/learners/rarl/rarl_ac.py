@@ -45,6 +45,7 @@ from rarl_safe.learners.rarl.shaping import (
     EtaSchedule,
     PotentialMemory,
     barrier_potential,
+    env_weights,
     joint_reward,
     split_reward,
 )
@@ -108,9 +109,11 @@ class RARLAC(OnPolicyBase):
 
     def record(self, tr: Transition) -> None:
         c, b = self.config, tr.batch
+        self.record_context(tr)
         done = tr.terminated | tr.truncated
         r_eff, r_safe = split_reward(tr.rewards, tr.reward_terms, tr.costs,
-                                     cost_weight=c.cost_weight)
+                                     cost_weight=c.cost_weight,
+                                     weights=env_weights(self.env_spec.reward_weights))
         # ---- seed eq. 7-8: joint reward per channel over this step's agents ----
         kw = {"own_weight": c.joint_own_weight, "risk_temperature": c.joint_risk_temperature}
         r_eff, r_safe = joint_reward(r_eff, b.risk, **kw), joint_reward(r_safe, b.risk, **kw)

@@ -4,13 +4,13 @@ The split of the environment reward into efficiency and safety parts is defined 
 nowhere else (:func:`split_reward`):
 
 * ``R_eff = sum_k w_k term_k`` over the efficiency terms of ``info["reward_terms"]``:
-  progress, comfort, lane change and arrival, with the environment's default weights
-  (``scenarios.rewards.RewardWeights``, what the trainer's environments use);
+  progress, comfort, lane change and arrival, with the environment's own weights
+  (``EnvSpec.reward_weights``; by default ``scenarios.rewards.RewardWeights``);
 * ``R_safe = (reward - R_eff) - cost_weight * cost``: what the environment pays beyond the
   efficiency terms, i.e. its collision penalty with the environment's own weight, minus a
   penalty on the per-step cost (collision + barrier violation + shield intervention cost,
   the cost every method sees). Taking the collision part as the remainder keeps the split
-  exact for any collision weight (the toy task of the tests weighs it 1, SUMO worlds 10).
+  exact for any collision weight (the toy task of the tests weighs it 2, SUMO worlds 200).
 
 The risk weighting (seed eq. 2) mixes them as ``eta(r) R_eff + (1 - eta(r)) R_safe`` with
 ``eta`` a logistic that decreases from ``eta_max`` (no risk: mostly efficiency) to
@@ -44,13 +44,19 @@ DEFAULT_WEIGHTS = RewardWeights()
 
 
 # ------------------------------------------------------------------ R_eff / R_safe
+def env_weights(reward_weights: tuple[float, ...]) -> RewardWeights | np.ndarray:
+    """The weights of an ``EnvSpec.reward_weights`` (() = the environment's defaults)."""
+    return np.asarray(reward_weights, dtype=np.float64) if reward_weights else DEFAULT_WEIGHTS
+
+
 def split_reward(rewards: np.ndarray, reward_terms: np.ndarray, costs: np.ndarray, *,
-                 cost_weight: float, weights: RewardWeights = DEFAULT_WEIGHTS,
+                 cost_weight: float, weights: RewardWeights | np.ndarray = DEFAULT_WEIGHTS,
                  ) -> tuple[np.ndarray, np.ndarray]:
     """(R_eff, R_safe) per row from the rewards, the (A, 5) reward terms and the costs
     (module docstring); ``R_eff + R_safe = reward - cost_weight * cost`` always."""
     terms = np.asarray(reward_terms, dtype=np.float64).reshape(-1, len(TERM_NAMES))
-    w = weights.vector()
+    w = (weights.vector() if isinstance(weights, RewardWeights)
+         else np.array(weights, dtype=np.float64).reshape(len(TERM_NAMES)))
     w[COLLISION_TERM] = 0.0
     r_eff = terms @ w
     r_safe = (np.asarray(rewards, dtype=np.float64) - r_eff
