@@ -251,6 +251,7 @@ class Trainer:
         self.st = TrainerState(next_eval=spec.eval_every_steps)
         self._writer: Any = None
         self._last_checkpoint = time.perf_counter()
+        self._speed = (0.0, 0)  # controlled vehicle-steps' speed sum and count this episode
 
     # ---- checkpoints
     def checkpoint(self) -> None:
@@ -294,9 +295,20 @@ class Trainer:
 
     def log_episode(self, end: dict[str, Any]) -> None:
         s = end["summary"]
+        env_stats = end.get("env_stats", {})
+        coll = env_stats.get("collisions", {})
+        speed_sum, speed_n = self._speed
+        self._speed = (0.0, 0)
         row = {"env_steps": self.st.env_steps, "episode": self.st.episodes,
                "episode_return_mean": s["return_mean"], "cost_mean": s["cost_mean"],
                "violation_rate": s["violation_rate"], "agents": int(s["agents"]),
+               # training-episode traffic (whole episode, no warm-up: a learning curve, not
+               # the evaluation's metric)
+               "collisions_total": coll.get("total"),
+               "collisions_at_fault": coll.get("controlled_at_fault"),
+               "mean_speed_mps": speed_sum / speed_n if speed_n else None,
+               "throughput_vph_episode": (float(sum(env_stats["throughput_vph"].values()))
+                                          if env_stats.get("throughput_vph") else None),
                "lambda": self.algo.lagrange_multiplier(), "updates": self.st.updates,
                **{k: _finite(float(v)) for k, v in self.st.last_update.items()
                   if k != "lambda"}}
@@ -362,6 +374,8 @@ class Trainer:
                 tr, end = self.collector.step(self.algo.act, self.st.env_steps + 1)
                 if tr is not None:
                     self.st.env_steps += 1
+                    self._speed = (self._speed[0] + float(np.maximum(tr.batch.obs[:, 0], 0).sum()),
+                                   self._speed[1] + len(tr))
                     self.algo.record(tr)
                     self.update_while_ready()
             if end is None:  # budget spent mid-episode: the episode is dropped

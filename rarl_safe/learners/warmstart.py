@@ -6,8 +6,11 @@ the expert's action as the label. :func:`warm_start` fits any of the six methods
 
 * normalisers: the observation (and centralised state) normalisers take the demos' statistics;
 * actors, behaviour cloning: a Gaussian actor's mean is regressed on the expert's normalised
-  action (mean squared error; the log-std keeps its configured start so that RL still
-  explores), a categorical actor by cross-entropy on the expert's discretised action; Bi-AC
+  action (mean squared error) and its log-std set to ``WARM_LOG_STD`` (-2: a standard
+  deviation of 0.6 m/s² on the acceleration, and a lane-change component that crosses the
+  +-0.5 threshold about once in 4,000 steps instead of one step in five at the default
+  start -1, whose random lane changes undo a clone within a few hundred RL steps), a
+  categorical actor by cross-entropy on the expert's discretised action; Bi-AC
   fits its leader actor on every row and its follower actor on the follower rows with the
   expert's action of each row's predecessor in the chain as the leader input;
 * critics, regression on the discounted Monte-Carlo returns of the demos (reward, and cost
@@ -36,6 +39,7 @@ from rarl_safe.learners.base import Algorithm
 from rarl_safe.learners.rollout import centralised
 
 DEMOS_FILE = "demos.npz"
+WARM_LOG_STD = -2.0
 MARGIN = 0.8
 
 
@@ -107,6 +111,9 @@ def _bc_actor(actor: Any, x: torch.Tensor, target: torch.Tensor, continuous: boo
               epochs: int, gen: torch.Generator) -> float:
     """Behaviour cloning of one actor (mean regression or cross-entropy)."""
     head_params = [p for n, p in actor.named_parameters() if n != "log_std"]
+    if continuous:
+        with torch.no_grad():
+            actor.log_std.fill_(WARM_LOG_STD)
 
     def loss(mb: torch.Tensor) -> torch.Tensor:
         dist = actor.dist_from_features(actor.features(x[mb]))

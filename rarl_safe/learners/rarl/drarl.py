@@ -345,11 +345,13 @@ def is_converged(q_means: np.ndarray, window: int, tol: float) -> bool:
 
 
 TOY_OVERRIDES = {"learning_starts": 100, "train_every": 1, "gradient_steps": 1,
-                 "batch_size": 512, "lr": 1e-3, "tau": 0.05, "eps_decay_steps": 800,
+                 "batch_size": 512, "lr": 2e-3, "tau": 0.05, "eps_decay_steps": 800,
                  "gamma": 0.5}
 """Config overrides of the learnability test on the toy task (its 1500-step budget; the
 toy's future does not depend on the action, and a short horizon lowers the target noise
-that otherwise hides its 0.05 lane-change penalty, scaled by eta in danger)."""
+that otherwise hides its 0.05 lane-change penalty, scaled by eta in danger). ``lr`` 2e-3
+since the context head no longer adds its gradient to the trunk (1e-3 left seed 0 at 11.66
+of 12.33 with either exploration schedule; 2e-3 reaches 12.33 at seeds 0-2)."""
 
 ALGORITHM = DRARL
 CONFIG = DRARLConfig
