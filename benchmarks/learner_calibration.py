@@ -1,6 +1,7 @@
 """What the ``idm`` controller accrues in the learners' environment: the calibration behind the
-per-family, per-demand episode cost limits (rarl_safe/learners/configs/cost_limits.toml), the
-risk schedule of eq. 2 and the throughput check of the evaluation (docs/learners/rewards.md).
+per-family, per-demand episode cost limits (rarl_safe/learners/configs/limits/
+cost_limits.toml), the risk schedule of eq. 2 and the throughput check of the evaluation
+(docs/learners/rewards.md).
 
 Per family x demand, with the learners' own environment (shield off, risk column, the one
 cost definition):
@@ -139,7 +140,7 @@ def main() -> None:
     ap.add_argument("--measure-s", type=float, default=120.0)
     ap.add_argument("--long-episodes", type=int, default=3)
     ap.add_argument("--limits", type=Path, default=None,
-                    help="also write the cost-limit table (rarl_safe/learners/configs/"
+                    help="also write the cost-limit table (rarl_safe/learners/configs/limits/"
                          "cost_limits.toml)")
     ap.add_argument("--scenarios", nargs="*", default=list(FAMILIES))
     ap.add_argument("--demands", nargs="*", default=list(DEMANDS))

@@ -34,12 +34,13 @@ chain an agent's transitions. Parameters are shared across agents (the only opti
 with agents that enter and leave).
 
 What the learner sees with the shield (docs/learners/index.md): ``Transition.actions`` is the
-*executed* (shielded) action and ``costs`` includes the shield's intervention cost
-(``CommonConfig.intervention_cost`` x |executed - proposed acceleration|); the proposal is in
-``Transition.proposed``. With ``learn_from = "proposed"`` the trainer puts the proposal in
-``actions`` instead. On-policy methods recompute the behaviour log-probability of the stored
-action at update time (nothing has changed the policy during the rollout), so it is the
-log-probability of the action actually learned from.
+policy's *proposal* by default (``learn_from = "proposed"``) and ``costs`` includes the
+shield's intervention cost (``CommonConfig.intervention_cost`` x |executed - proposed
+acceleration|); with ``learn_from = "executed"`` the trainer puts the executed (shielded)
+action in ``actions`` instead; the proposal is always in ``Transition.proposed``.
+On-policy methods recompute the behaviour log-probability of the stored action at update
+time (nothing has changed the policy during the rollout), so it is the log-probability of
+the action actually learned from.
 
 The auxiliary context head (contract C2): every method trains a classifier of the
 ground-truth context label (``Transition.context``, -1 = no label, skipped) on detached
@@ -96,9 +97,10 @@ class CommonConfig:
     per-step cost when the shield is on (0 = interventions are free; the default 0.1 makes a
     3 m/s² correction cost 0.3, a third of a step of barrier violation, so a learner behind
     the shield still pays for proposals the shield must correct)."""
-    learn_from: str = "executed"
-    """'executed': the learner learns from the shielded action that ran; 'proposed': from its
-    own proposal (docs/learners/index.md)."""
+    learn_from: str = "proposed"
+    """'proposed' (default): the learner learns from its own proposal, the shield being part
+    of the environment, and pays the intervention cost; 'executed': from the shielded action
+    that ran (biases an on-policy gradient: docs/learners/index.md, measured)."""
     obs_clip: float = 10.0
     """Clip of the normalised observations (in standard deviations)."""
     torch_threads: int = 1

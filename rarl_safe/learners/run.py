@@ -98,7 +98,7 @@ class RunSpec:
 
 def method_config(spec: RunSpec) -> Any:
     """The method's config with the spec's overrides; unless ``cost_limit`` is overridden,
-    the limit calibrated for the scenario's family and demand (configs/cost_limits.toml)."""
+    the limit calibrated for the scenario's family and demand (configs/limits/cost_limits.toml)."""
     config = load_config(method_module(spec.method).CONFIG, spec.method, spec.config_overrides)
     if "cost_limit" not in spec.config_overrides:
         limit = calibrated_cost_limit(spec.scenario, spec.demand)
@@ -119,7 +119,7 @@ def calibrated_cost_limit(scenario: str, demand: str) -> float | None:
         return None
     from scenarios.registry import get_spec
 
-    path = Path(__file__).parent / "configs" / "cost_limits.toml"
+    path = Path(__file__).parent / "configs" / "limits" / "cost_limits.toml"
     if not path.exists():
         return None
     table = tomllib.loads(path.read_text())
