@@ -135,6 +135,28 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     fig.savefig(path, dpi=90)
 
 
+def markdown(payload: dict[str, Any]) -> str:
+    """The tables of docs/learners/learned_driving.md from a learned_driving.json."""
+    lines = ["| scenario | method | RL steps | at-fault coll./ep. | idm | throughput [veh/h] | "
+             "idm | mean speed [m/s] | idm | cost/agent-ep. | limit |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in payload["runs"]:
+        f, i = r["final"], r["idm"]
+        lines.append(f"| {r['scenario']} | {r['method']} | {r['steps']} | "
+                     f"{f['collisions_at_fault']:.1f} | {i['collisions_at_fault']:.1f} | "
+                     f"{f['throughput_veh_per_h']:.0f} | {i['throughput_veh_per_h']:.0f} | "
+                     f"{f['mean_speed_mps']:.1f} | {i['mean_speed_mps']:.1f} | "
+                     f"{f['cost_mean']:.1f} | {r['cost_limit']} |")
+    lines += ["", "| scenario | method | target | value | bound | met |",
+              "|---|---|---|---|---|---|"]
+    for r in payload["runs"]:
+        for t in r["targets"]:
+            lines.append(f"| {r['scenario']} | {r['method']} | {t['target']} | "
+                         f"{t['value']:.2f} | {t['bound']:.2f} | "
+                         f"{'met' if t['met'] else '**missed**'} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True)
@@ -150,7 +172,12 @@ def main() -> None:
     ap.add_argument("--merge", type=Path, nargs="*", default=None,
                     help="only merge these learned_driving.json files (runs made in parallel "
                          "processes) into OUT and plot")
+    ap.add_argument("--markdown", action="store_true",
+                    help="only print the docs' tables from OUT/learned_driving.json")
     args = ap.parse_args()
+    if args.markdown:
+        print(markdown(json.loads((args.out / "learned_driving.json").read_text())), end="")
+        return
     if args.merge:
         merged = [json.loads(p.read_text()) for p in args.merge]
         payload = {**{k: v for k, v in merged[0].items() if k != "runs"},

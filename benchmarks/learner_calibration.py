@@ -131,6 +131,35 @@ def limits_toml(results: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def markdown(cal: dict[str, Any]) -> str:
+    """The tables of docs/learners/rewards.md from a calibration JSON."""
+    lines = ["| family | demand | idm cost per agent-episode (mean / p90) | cost limit | "
+             "idm return | idm collisions (3 x 60 s) | idm throughput after warm-up [veh/h] "
+             "| inflow [veh/h] | ratio | within 10 % |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for fam, by_demand in cal["results"].items():
+        for demand in DEMANDS:
+            if demand not in by_demand:
+                continue
+            t, q = by_demand[demand]["train"], by_demand[demand]["throughput"]
+            ok = "yes" if abs(q["ratio"] - 1.0) <= 0.1 else "**no**"
+            lines.append(f"| {fam} | {demand} | {t['cost_mean']:.2f} / {t['cost_p90']:.1f} | "
+                         f"{cost_limit(t['cost_mean'])} | {t['return_mean']:.1f} | "
+                         f"{t['collisions']} | {q['idm_veh_per_h']:.0f} | "
+                         f"{q['inflow_veh_per_h']:.0f} | {q['ratio']:.2f} | {ok} |")
+    lines += ["", "| family | risk under | q10 | q25 | q50 | q75 | q90 |",
+              "|---|---|---|---|---|---|---|"]
+    for fam, by_demand in cal["results"].items():
+        rows = [("idm, medium", by_demand.get("medium", {}).get("train", {}).get(
+            "risk_quantiles")), ("untrained MAPPO, medium", by_demand.get(
+                "risk_untrained_medium"))]
+        for who, qs in rows:
+            if qs:
+                lines.append(f"| {fam} | {who} | " + " | ".join(
+                    f"{qs[str(k)]:.4f}" for k in QUANTILES) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True)
@@ -144,7 +173,12 @@ def main() -> None:
                          "cost_limits.toml)")
     ap.add_argument("--scenarios", nargs="*", default=list(FAMILIES))
     ap.add_argument("--demands", nargs="*", default=list(DEMANDS))
+    ap.add_argument("--markdown-from", type=Path, default=None,
+                    help="only print the docs' tables from this calibration JSON")
     args = ap.parse_args()
+    if args.markdown_from is not None:
+        print(markdown(json.loads(args.markdown_from.read_text())), end="")
+        return
     out: dict[str, Any] = {"seed_base": SEED_BASE, "results": {}}
     t0 = time.perf_counter()
     for scenario in args.scenarios:
