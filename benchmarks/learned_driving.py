@@ -121,9 +121,12 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
             x = np.array([row["env_steps"] for row in log], dtype=float)
             for j, (k, label) in enumerate(keys):
                 y = np.array([np.nan if row.get(k) is None else row[k] for row in log], float)
-                if len(y) >= 5:  # a running mean over 5 episodes: single episodes are noisy
-                    y = np.convolve(np.nan_to_num(y), np.ones(5) / 5, mode="same")
-                axes[i, j].plot(x, y, label=r["method"])
+                xs = x
+                if len(y) >= 15:  # a running mean over 5 episodes: single episodes are noisy
+                    y = np.convolve(np.nan_to_num(y), np.ones(5) / 5, mode="valid")
+                    xs = x[4:]
+                axes[i, j].plot(xs, y, marker="." if len(y) < 15 else None,
+                                label=f"{r['method']} ({r['steps']} steps)")
                 axes[i, j].set_title(f"{fam}: {label}", fontsize=8)
         for j, (k, _) in enumerate(keys):
             if k == "mean_speed_mps":

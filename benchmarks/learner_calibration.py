@@ -131,6 +131,24 @@ def limits_toml(results: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def risk_schedules(cal: dict[str, Any]) -> dict[str, float]:
+    """Eq. 2's midpoint and width and eq. 7-8's temperature from the medium-demand risk
+    quantiles (idm's and an untrained policy's, every family, averaged): the midpoint halfway
+    between the median and the 90th percentile, the width a sixth of that gap (eta falls
+    from near eta_max at the median to near eta_min at the 90th percentile), the temperature
+    2 / (q90 - q50) (an agent at the 90th percentile weighs e^2 ~ 7.4 x one at the median)."""
+    q50, q90 = [], []
+    for by_demand in cal["results"].values():
+        for qs in (by_demand.get("medium", {}).get("train", {}).get("risk_quantiles"),
+                   by_demand.get("risk_untrained_medium")):
+            if qs:
+                q50.append(qs["0.5"])
+                q90.append(qs["0.9"])
+    m50, m90 = float(np.mean(q50)), float(np.mean(q90))
+    return {"q50": m50, "q90": m90, "risk_mid": (m50 + m90) / 2.0,
+            "risk_width": (m90 - m50) / 6.0, "joint_risk_temperature": 2.0 / (m90 - m50)}
+
+
 def markdown(cal: dict[str, Any]) -> str:
     """The tables of docs/learners/rewards.md from a calibration JSON."""
     lines = ["| family | demand | idm cost per agent-episode (mean / p90) | cost limit | "
@@ -177,7 +195,9 @@ def main() -> None:
                     help="only print the docs' tables from this calibration JSON")
     args = ap.parse_args()
     if args.markdown_from is not None:
-        print(markdown(json.loads(args.markdown_from.read_text())), end="")
+        cal = json.loads(args.markdown_from.read_text())
+        print(markdown(cal), end="")
+        print(json.dumps(risk_schedules(cal)))
         return
     out: dict[str, Any] = {"seed_base": SEED_BASE, "results": {}}
     t0 = time.perf_counter()

@@ -346,7 +346,7 @@ def is_converged(q_means: np.ndarray, window: int, tol: float) -> bool:
 
 TOY_OVERRIDES = {"learning_starts": 100, "train_every": 1, "gradient_steps": 1,
                  "batch_size": 512, "lr": 2e-3, "tau": 0.05, "eps_decay_steps": 800,
-                 "gamma": 0.5}
+                 "gamma": 0.5, "eta": {"risk_mid": 0.5, "risk_width": 0.1}}
 """Config overrides of the learnability test on the toy task (its 1500-step budget; the
 toy's future does not depend on the action, and a short horizon lowers the target noise
 that otherwise hides its 0.05 lane-change penalty, scaled by eta in danger). ``lr`` 2e-3

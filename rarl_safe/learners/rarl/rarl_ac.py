@@ -68,8 +68,10 @@ class RARLACConfig(OnPolicyConfig):
     """Barrier margin [m] at which the potential saturates."""
     joint_own_weight: float = 0.7
     """Weight of the agent's own reward in its joint reward (eq. 7-8)."""
-    joint_risk_temperature: float = 0.0
-    """Softmax temperature of the per-agent joint weights in the risk (0 = uniform)."""
+    joint_risk_temperature: float = 200.0
+    """Softmax temperature of the per-agent joint weights in the risk (0 = uniform; 200 =
+    2 / (q90 - q50) of the observed risks: an agent at the 90th percentile weighs e^2 ~ 7.4
+    x one at the median)."""
     risk_hidden: int = 16
     """Width of the hidden layer of g_phi(r) in the value head (eq. 14)."""
 
@@ -195,8 +197,10 @@ class RARLAC(OnPolicyBase):
         self.potentials.load_state_dict(state["potentials"])
 
 
-TOY_OVERRIDES = {"rollout_steps": 64, "gamma": 0.9, "gae_lambda": 0.9}
-"""Config overrides of the learnability test on the toy task (its 1500-step budget)."""
+TOY_OVERRIDES = {"rollout_steps": 64, "gamma": 0.9, "gae_lambda": 0.9,
+                 "eta": {"risk_mid": 0.5, "risk_width": 0.1}, "joint_risk_temperature": 5.0}
+"""Config overrides of the learnability test on the toy task (its 1500-step budget); the
+toy's risks are 0.1 and 0.9, so its eta schedule and temperature are scaled to those."""
 
 ALGORITHM = RARLAC
 CONFIG = RARLACConfig

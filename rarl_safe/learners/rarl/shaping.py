@@ -72,10 +72,12 @@ class EtaSchedule:
     """Efficiency weight at high risk (the safety reward gets 1 - eta_min)."""
     eta_max: float = 0.9
     """Efficiency weight at zero risk."""
-    risk_mid: float = 0.5
-    """Risk at which the weight is halfway between eta_max and eta_min."""
-    risk_width: float = 0.1
-    """Width of the transition (logistic scale, in risk units)."""
+    risk_mid: float = 0.022
+    """Risk at which the weight is halfway between eta_max and eta_min (calibrated: halfway
+    between the median 0.017 and the 90th percentile 0.027 of the posterior risks learners
+    see, benchmarks/learner_calibration.py; the earlier 0.5 kept eta at 0.879-0.888)."""
+    risk_width: float = 0.0017
+    """Width of the transition (logistic scale, in risk units; a sixth of q90 - q50)."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.eta_min <= self.eta_max <= 1.0:
