@@ -37,6 +37,7 @@ from rarl_safe.learners.run import RunSpec, eval_episode_s, method_config, train
 FAMILIES = ("highway-merge-v0", "intersection-v0", "roundabout-v0")
 METHODS = ("mappo", "mappo-l", "rarl-ac")
 EVAL_SEED_BASE = 10_000
+COLORS = {"mappo": "tab:blue", "mappo-l": "tab:orange", "rarl-ac": "tab:green"}
 
 
 def idm_reference(spec: RunSpec, seeds: list[int], cache: Path) -> dict[str, Any]:
@@ -116,7 +117,7 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     fig, axes = plt.subplots(len(fams), len(keys), figsize=(4 * len(keys), 3 * len(fams)),
                              squeeze=False)
     for i, fam in enumerate(fams):
-        for r in [r for r in results if r["scenario"] == fam]:
+        for r in [r for r in results if r["scenario"] == fam and r["train_log"]]:
             log = r["train_log"]
             x = np.array([row["env_steps"] for row in log], dtype=float)
             for j, (k, label) in enumerate(keys):
@@ -126,6 +127,7 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
                     y = np.convolve(np.nan_to_num(y), np.ones(5) / 5, mode="valid")
                     xs = x[4:]
                 axes[i, j].plot(xs, y, marker="." if len(y) < 15 else None,
+                                color=COLORS.get(r["method"], "k"),
                                 label=f"{r['method']} ({r['steps']} steps)")
                 axes[i, j].set_title(f"{fam}: {label}", fontsize=8)
         for j, (k, _) in enumerate(keys):

@@ -125,21 +125,26 @@ class Observer:
         li = sc.lane_index[ego]
         out[:, 12], out[:, 17] = (li + 1 < lane[:, 0]), (li > 0)
         out[:, [13, 15, 18, 20]] = cap
-        if sc.lat_pairs.size:
-            r = row_of[sc.lat_pairs[:, 0]]
-            other = sc.lat_pairs[:, 1]
-            base = np.where(sc.lat_side == 1, 13, 18) + np.where(sc.lat_role == 1, 0, 2)
-            uk, best = _nearest(r * 32 + base, sc.lat_gap_m)
+        # rows of vehicles that are not observed here (a controlled vehicle outside ``ego``)
+        # are skipped, as for the leaders above (row -1 would index the last row or fail)
+        lat = np.flatnonzero(row_of[sc.lat_pairs[:, 0]] >= 0) if sc.lat_pairs.size else []
+        if len(lat):
+            r = row_of[sc.lat_pairs[lat, 0]]
+            other = sc.lat_pairs[lat, 1]
+            base = (np.where(sc.lat_side[lat] == 1, 13, 18)
+                    + np.where(sc.lat_role[lat] == 1, 0, 2))
+            uk, best = _nearest(r * 32 + base, sc.lat_gap_m[lat])
             rr, cc = uk // 32, uk % 32
-            out[rr, cc] = np.minimum(sc.lat_gap_m[best], cap)
+            out[rr, cc] = np.minimum(sc.lat_gap_m[lat][best], cap)
             out[rr, cc + 1] = v[other[best]] - v[ego[rr]]
         # junction conflicts
-        if sc.conflicts.size:
-            r = row_of[sc.conflicts[:, 0]]
+        con = np.flatnonzero(row_of[sc.conflicts[:, 0]] >= 0) if sc.conflicts.size else []
+        if len(con):
+            r = row_of[sc.conflicts[con, 0]]
             out[:, 22] = np.bincount(r, minlength=a)
-            uk, best = _nearest(r, sc.conflict_ego_dist_m)
-            out[uk, 23] = np.minimum(sc.conflict_ego_dist_m[best], cap)
-            out[uk, 24] = np.clip(sc.conflict_foe_dist_m[best], -cap, cap)
+            uk, best = _nearest(r, sc.conflict_ego_dist_m[con])
+            out[uk, 23] = np.minimum(sc.conflict_ego_dist_m[con][best], cap)
+            out[uk, 24] = np.clip(sc.conflict_foe_dist_m[con][best], -cap, cap)
             y = r[sc.conflict_ego_yields]
             out[y, 25] = 1.0
         else:
