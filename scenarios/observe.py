@@ -145,7 +145,7 @@ class Observer:
             uk, best = _nearest(r, sc.conflict_ego_dist_m[con])
             out[uk, 23] = np.minimum(sc.conflict_ego_dist_m[con][best], cap)
             out[uk, 24] = np.clip(sc.conflict_foe_dist_m[con][best], -cap, cap)
-            y = r[sc.conflict_ego_yields]
+            y = r[sc.conflict_ego_yields[con]]
             out[y, 25] = 1.0
         else:
             out[:, 23], out[:, 24] = cap, cap

@@ -31,3 +31,31 @@ def test_train_command_toy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert "done in" in capsys.readouterr().out
     assert main(["train", "--method", "mappo", "--scenario", "toy-constrained-v0",
                  "--set", "no_such_key=1", "--out", str(tmp_path)]) == 2
+
+
+def test_pretrain_init_and_evaluate_commands(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    pre = tmp_path / "pre"
+    assert main(["pretrain", "--scenario", "toy-constrained-v0", "--expert", "optimal",
+                 "--steps", "200", "--rounds", "2", "--out", str(pre)]) == 0
+    assert (pre / "demos.npz").exists() and (pre / "policy.pt").exists()
+    runs = tmp_path / "runs"
+    assert main(["train", "--method", "rarl-ac", "--scenario", "toy-constrained-v0",
+                 "--steps", "40", "--eval-every", "40", "--eval-episodes", "1",
+                 "--init", str(pre), "--out", str(runs)]) == 0
+    (run_dir,) = runs.iterdir()
+    assert json.loads((run_dir / "result.json").read_text())["warm_start"]["rows"] > 0
+    out = tmp_path / "ev"
+    assert main(["evaluate", str(run_dir), "--seeds", "1", "2", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("collisions_total", "collisions_at_fault", "throughput_veh_per_h",
+                "mean_speed_mps", "cost_mean", "context_accuracy", "return_mean"):
+        assert key in metrics and key in metrics["idm"], key
+    assert metrics["seeds"] == [1, 2] and metrics["episodes"] == 2
+    # the idm reference on the toy task is its optimum: at least as good as the policy
+    assert metrics["idm"]["return_mean"] >= metrics["return_mean"] - 1e-9
+    with pytest.raises(SystemExit, match=r"no demos\.npz"):
+        main(["train", "--method", "mappo", "--scenario", "toy-constrained-v0",
+              "--init", str(tmp_path / "nothing"), "--out", str(runs)])
+    with pytest.raises(SystemExit, match="holds no trained policy"):
+        main(["evaluate", str(tmp_path), "--out", str(out)])

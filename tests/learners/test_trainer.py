@@ -86,7 +86,8 @@ def test_result_schema_and_files(tmp_path: Path) -> None:
     calls: list[dict[str, Any]] = []
     r = train_run(spec, tmp_path, progress=calls.append)
     assert set(r) == {"spec", "config", "versions", "git_revision", "evaluations",
-                      "train_log", "wall_s"}
+                      "train_log", "wall_s", "warm_start"}
+    assert r["warm_start"] == {}  # no --init
     assert r["spec"]["method"] == "mappo-l" and r["config"]["lagrange"]["mode"] == "gradient"
     assert [e["env_steps"] for e in r["evaluations"]][-1] == 130
     for ev in r["evaluations"]:
