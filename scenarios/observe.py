@@ -127,7 +127,8 @@ class Observer:
         out[:, [13, 15, 18, 20]] = cap
         # rows of vehicles that are not observed here (a controlled vehicle outside ``ego``)
         # are skipped, as for the leaders above (row -1 would index the last row or fail)
-        lat = np.flatnonzero(row_of[sc.lat_pairs[:, 0]] >= 0) if sc.lat_pairs.size else []
+        lat = (np.flatnonzero(row_of[sc.lat_pairs[:, 0]] >= 0) if sc.lat_pairs.size
+               else np.zeros(0, dtype=np.int64))
         if len(lat):
             r = row_of[sc.lat_pairs[lat, 0]]
             other = sc.lat_pairs[lat, 1]
@@ -138,7 +139,8 @@ class Observer:
             out[rr, cc] = np.minimum(sc.lat_gap_m[lat][best], cap)
             out[rr, cc + 1] = v[other[best]] - v[ego[rr]]
         # junction conflicts
-        con = np.flatnonzero(row_of[sc.conflicts[:, 0]] >= 0) if sc.conflicts.size else []
+        con = (np.flatnonzero(row_of[sc.conflicts[:, 0]] >= 0) if sc.conflicts.size
+               else np.zeros(0, dtype=np.int64))
         if len(con):
             r = row_of[sc.conflicts[con, 0]]
             out[:, 22] = np.bincount(r, minlength=a)

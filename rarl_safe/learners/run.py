@@ -37,6 +37,7 @@ import torch
 
 from rarl_safe._config import config_to_dict
 from rarl_safe.learners.base import Algorithm
+from rarl_safe.learners.calibrated import calibrated_cost_limit, eval_episode_s
 from rarl_safe.learners.common.config import load_config
 from rarl_safe.learners.registry import METHODS, method_module
 from rarl_safe.learners.rollout import Collector, build_env, env_spec_of
@@ -105,35 +106,6 @@ def method_config(spec: RunSpec) -> Any:
         if limit is not None:
             config = dataclasses.replace(config, cost_limit=limit)
     return config
-
-
-def calibrated_cost_limit(scenario: str, demand: str) -> float | None:
-    """The per-agent episode cost limit calibrated from what ``idm`` accrues
-    (benchmarks/learner_calibration.py; docs/learners/rewards.md); None when the scenario's
-    family or the demand has no entry (the toy task)."""
-    import tomllib
-
-    from rarl_safe.learners.toy import TOY_SCENARIO
-
-    if scenario == TOY_SCENARIO:
-        return None
-    from scenarios.registry import get_spec
-
-    path = Path(__file__).parent / "configs" / "limits" / "cost_limits.toml"
-    if not path.exists():
-        return None
-    table = tomllib.loads(path.read_text())
-    got = table.get(get_spec(scenario).family, {}).get(demand)
-    return None if got is None else float(got)
-
-
-def eval_episode_s(spec: RunSpec) -> float:
-    """Length of an evaluation episode: warm-up + measurement (SUMO), the training length
-    on the toy task."""
-    from rarl_safe.learners.toy import TOY_SCENARIO
-
-    return spec.episode_s if spec.scenario == TOY_SCENARIO else (
-        spec.eval_warmup_s + spec.eval_measure_s)
 
 
 def make_algorithm(spec: RunSpec, config: Any, env: Any, seed: int) -> Algorithm:
