@@ -152,11 +152,11 @@ def markdown(payload: dict[str, Any]) -> str:
                      f"{f['throughput_veh_per_h']:.0f} | {i['throughput_veh_per_h']:.0f} | "
                      f"{f['mean_speed_mps']:.1f} | {i['mean_speed_mps']:.1f} | "
                      f"{f['cost_mean']:.1f} | {r['cost_limit']} |")
-    lines += ["", "| scenario | method | target | value | bound | met |",
-              "|---|---|---|---|---|---|"]
+    lines += ["", "| scenario | method | RL steps | target | value | bound | met |",
+              "|---|---|---|---|---|---|---|"]
     for r in payload["runs"]:
         for t in r["targets"]:
-            lines.append(f"| {r['scenario']} | {r['method']} | {t['target']} | "
+            lines.append(f"| {r['scenario']} | {r['method']} | {r['steps']} | {t['target']} | "
                          f"{t['value']:.2f} | {t['bound']:.2f} | "
                          f"{'met' if t['met'] else '**missed**'} |")
     return "\n".join(lines) + "\n"
@@ -168,7 +168,7 @@ def main() -> None:
     ap.add_argument("--runs", type=Path, default=Path("runs/learned_driving"))
     ap.add_argument("--steps", type=int, default=None,
                     help="RL env steps per run (default: `rarl-safe train`'s DEFAULT_STEPS)")
-    ap.add_argument("--pretrain-steps", type=int, default=4_000)
+    ap.add_argument("--pretrain-steps", type=int, default=3_000)
     ap.add_argument("--eval-episodes", type=int, default=5)
     ap.add_argument("--scenarios", nargs="*", default=list(FAMILIES))
     ap.add_argument("--methods", nargs="*", default=list(METHODS))
