@@ -21,6 +21,8 @@ from rarl_safe.commands import _arguments as types
 #: Arguments a subcommand needs to get past its required ones.
 REQUIRED = {
     "replay": ["{recording}"],
+    "evaluate": ["{compare_dir}", "--out", "{fresh}"],
+    "pretrain": ["--scenario", "toy-constrained-v0", "--out", "{fresh}"],
     "render": ["{npz}", "--out", "{gif}"],
     "report": ["{compare_dir}"],
     "shield": ["--scenario", "highway-merge-v0", "--controller", "idm"],
@@ -51,6 +53,15 @@ CASES: dict[str, list[tuple[list[str], str]]] = {
                (["{file}"], "{file}"),
                (["{recording}", "--units", "speed=knots"], "knots"),
                (["{recording}", "--units", "mass=kg"], "mass=kg")],
+    "evaluate": [(["{missing}"], "{missing}"), (["{file}"], "not a folder"),
+                 (["--episodes", "0"], "'0'"), (["--seeds", "-1"], "'-1'"),
+                 (["--shield", "maybe"], "maybe"),
+                 (["--out", "{file}"], "is a file"), (["--out", "{full}"], "not empty")],
+    "pretrain": [(["--steps", "0"], "'0'"), (["--rounds", "-1"], "'-1'"),
+                 (["--av-share", "1.5"], "'1.5'"), (["--episode-s", "nan"], "'nan'"),
+                 (["--demand", "gridlock"], "gridlock"), (["--expert", "teleport"], "teleport"),
+                 (["--seed", "-1"], "'-1'"),
+                 (["--out", "{file}"], "is a file"), (["--out", "{full}"], "not empty")],
     "render": [(["{missing}", "--out", "{gif}"], "{missing}"),
                (["{npz}", "--out", "{file}"], ".gif or .mp4"),
                (["{npz}", "--out", "{existing_gif}"], "exists"),
@@ -69,7 +80,8 @@ CASES: dict[str, list[tuple[list[str], str]]] = {
                (["--controller-timeout", "0"], "'0'"), (["--controller-timeout", "inf"], "inf"),
                (["--scenario", "nowhere-v0"], "nowhere-v0"), (["--demand", "gridlock"], "gridlock"),
                (["--out", "{file}"], "is a file"), (["--out", "{full}"], "not empty")],
-    "train": [(["--method", "ppo"], "'ppo'"), (["--steps", "0"], "'0'"),
+    "train": [(["--method", "ppo"], "'ppo'"), (["--init", "{full}"], "demos.npz"),
+              (["--steps", "0"], "'0'"),
               (["--episode-s", "nan"], "'nan'"), (["--av-share", "2"], "'2'"),
               (["--eval-every", "-1"], "'-1'"), (["--workers", "0"], "'0'"),
               (["--set", "rollout_steps"], "rollout_steps"),
@@ -125,6 +137,7 @@ def paths(tmp_path: Path) -> dict[str, str]:
     existing_gif.write_bytes(b"GIF89a")
     return {"file": str(file), "full": str(full), "missing": str(tmp_path / "missing"),
             "npz": str(npz), "gif": str(tmp_path / "clip.gif"),
+            "fresh": str(tmp_path / "fresh_out"),
             "existing_gif": str(existing_gif),
             "bad_toml": str(bad_toml), "compare_dir": str(compare_dir),
             "recording": str(recording)}
@@ -139,8 +152,8 @@ def run_bad(command: str, argv: list[str], fragment: str, paths: dict[str, str],
     fill = [a.format(**paths) for a in argv]
     required = [a.format(**paths) for a in REQUIRED.get(command, [])]
     # the case's own positional replaces the required one
-    if command in ("replay", "report", "render") and fill and not fill[0].startswith("--"):
-        required = []
+    if fill and not fill[0].startswith("--") and required and not required[0].startswith("--"):
+        required = required[1:]
     previous = signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(60)
     try:

@@ -34,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="demand level (vehicles per hour of each entry)")
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="sumo (SUMO's Krauss + LC2013, aggressive), idm (IDM + MOBIL), random, "
-                        "careless (mostly full throttle), or a Python callable "
+                        "careless (mostly full throttle), policy:RUN_DIR (the policy of a "
+                        "`rarl-safe train` run directory), or a Python callable "
                         "module:function with signature fn(scene, rng) -> accel | "
                         "(accel, lane_change) (docs/tutorial_shield.md)")
     p.add_argument("--steps", type=positive_int, default=DEFAULT_STEPS,

@@ -47,6 +47,7 @@ import torch
 from rarl_safe._config import config_to_dict
 from rarl_safe._io import read_json, write_json_atomic
 from rarl_safe.learners.base import Algorithm, Transition
+from rarl_safe.learners.calibrated import calibrated_cost_limit, eval_episode_s
 from rarl_safe.learners.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from rarl_safe.learners.common.config import load_config
 from rarl_safe.learners.common.finite import (
@@ -82,6 +83,14 @@ class RunSpec:
     av_share: float = 0.3
     n_workers: int = 1
     config_overrides: Mapping[str, Any] = field(default_factory=dict)
+    init: str | None = None
+    """Directory of a ``rarl-safe pretrain`` run whose demonstrations the method is fitted
+    to before RL (:func:`rarl_safe.learners.warmstart.warm_start`); None = random init."""
+    eval_warmup_s: float = 90.0
+    """SUMO evaluations: seconds before throughput and speed are measured (fills the
+    network; docs/learners/rewards.md)."""
+    eval_measure_s: float = 120.0
+    """SUMO evaluations: seconds measured after the warm-up (episode = warm-up + this)."""
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -109,7 +118,14 @@ class RunSpec:
 
 
 def method_config(spec: RunSpec) -> Any:
-    return load_config(method_module(spec.method).CONFIG, spec.method, spec.config_overrides)
+    """The method's config with the spec's overrides; unless ``cost_limit`` is overridden,
+    the limit calibrated for the scenario's family and demand (configs/limits/cost_limits.toml)."""
+    config = load_config(method_module(spec.method).CONFIG, spec.method, spec.config_overrides)
+    if "cost_limit" not in spec.config_overrides:
+        limit = calibrated_cost_limit(spec.scenario, spec.demand)
+        if limit is not None:
+            config = dataclasses.replace(config, cost_limit=limit)
+    return config
 
 
 def make_algorithm(spec: RunSpec, config: Any, env: Any, seed: int) -> Algorithm:
@@ -117,10 +133,11 @@ def make_algorithm(spec: RunSpec, config: Any, env: Any, seed: int) -> Algorithm
     return algo
 
 
-def make_run_env(spec: RunSpec, config: Any, seed: int) -> Any:
+def make_run_env(spec: RunSpec, config: Any, seed: int, episode_s: float | None = None) -> Any:
     cls = method_module(spec.method).ALGORITHM
     return build_env(spec.scenario, demand=spec.demand, seed=seed, shield=spec.shield,
-                     action_type=cls.action_type, episode_s=spec.episode_s,
+                     action_type=cls.action_type,
+                     episode_s=spec.episode_s if episode_s is None else episode_s,
                      av_share=spec.av_share, intervention_cost=config.intervention_cost)
 
 
@@ -204,11 +221,17 @@ class Trainer:
         self.rng = np.random.default_rng([spec.seed, 0x7EA1])
         self.env = make_run_env(spec, self.config, spec.seed)
         self.algo = make_algorithm(spec, self.config, self.env, spec.seed)
+        self.warm_start: dict[str, float] = {}
+        if spec.init is not None:  # a restored checkpoint overwrites this (it is in there)
+            from rarl_safe.learners.warmstart import load_demos, warm_start
+
+            self.warm_start = warm_start(self.algo, load_demos(Path(spec.init)))
         self.collector = Collector(self.env, self.rng, learn_from=self.config.learn_from,
                                    cost_limit=self.config.cost_limit)
         self.st = TrainerState(next_eval=spec.eval_every_steps)
         self._writer: Any = None
         self._last_checkpoint = time.perf_counter()
+        self._speed = (0.0, 0)  # controlled vehicle-steps' speed sum and count this episode
         self._grad_hooks = guard_gradients(self.algo, self.where)
 
     def where(self) -> str:
@@ -284,9 +307,20 @@ class Trainer:
 
     def log_episode(self, end: dict[str, Any]) -> None:
         s = end["summary"]
+        env_stats = end.get("env_stats", {})
+        coll = env_stats.get("collisions", {})
+        speed_sum, speed_n = self._speed
+        self._speed = (0.0, 0)
         row = {"env_steps": self.st.env_steps, "episode": self.st.episodes,
                "episode_return_mean": s["return_mean"], "cost_mean": s["cost_mean"],
                "violation_rate": s["violation_rate"], "agents": int(s["agents"]),
+               # training-episode traffic (whole episode, no warm-up: a learning curve, not
+               # the evaluation's metric)
+               "collisions_total": coll.get("total"),
+               "collisions_at_fault": coll.get("controlled_at_fault"),
+               "mean_speed_mps": speed_sum / speed_n if speed_n else None,
+               "throughput_vph_episode": (float(sum(env_stats["throughput_vph"].values()))
+                                          if env_stats.get("throughput_vph") else None),
                "lambda": self.algo.lagrange_multiplier(), "updates": self.st.updates,
                **{k: _finite(float(v)) for k, v in self.st.last_update.items()
                   if k != "lambda"}}
@@ -300,10 +334,13 @@ class Trainer:
     def evaluate(self) -> None:
         from rarl_safe.learners.evaluation import evaluate
 
-        env = make_run_env(self.spec, self.config, self.spec.eval_seed_base)
+        env = make_run_env(self.spec, self.config, self.spec.eval_seed_base,
+                           eval_episode_s(self.spec))
+        warmup = 0.0 if eval_episode_s(self.spec) == self.spec.episode_s else \
+            self.spec.eval_warmup_s
         ev = evaluate(self.algo, env, episodes=self.spec.eval_episodes,
                       seed_base=self.spec.eval_seed_base, cost_limit=self.config.cost_limit,
-                      learn_from=self.config.learn_from)
+                      learn_from=self.config.learn_from, warmup_s=warmup)
         ev = {"env_steps": self.st.env_steps, **{k: _finite(v) for k, v in ev.items()}}
         self.st.evaluations.append(ev)
         w = self.writer()
@@ -354,6 +391,8 @@ class Trainer:
                 tr, end = self.collector.step(self.algo.act, self.st.env_steps + 1)
                 if tr is not None:
                     self.st.env_steps += 1
+                    self._speed = (self._speed[0] + float(np.maximum(tr.batch.obs[:, 0], 0).sum()),
+                                   self._speed[1] + len(tr))
                     self.record(tr)
                     self.update_while_ready()
             if end is None:  # budget spent mid-episode: the episode is dropped
@@ -374,10 +413,11 @@ class Trainer:
         if not self.st.evaluations or self.st.evaluations[-1]["env_steps"] != self.st.env_steps:
             self.evaluate()
         self.st.wall_s += time.perf_counter() - t0
+        self.checkpoint()  # the final policy (rarl-safe evaluate / shield policy:RUN_DIR)
         result = {"spec": self.spec.as_dict(), "config": config_to_dict(self.config),
                   "versions": versions(), "git_revision": git_revision(),
                   "evaluations": self.st.evaluations, "train_log": self.st.train_log,
-                  "wall_s": self.st.wall_s}
+                  "wall_s": self.st.wall_s, "warm_start": self.warm_start}
         write_json_atomic(self.run_dir / "result.json", result, indent=1)
         (self.run_dir / FAILED).unlink(missing_ok=True)
         self.report()
