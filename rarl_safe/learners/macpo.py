@@ -174,7 +174,7 @@ class MACPO(OnPolicyBase):
                                    - b["cret_t"][mb]).pow(2).mean())
                 self.step(self.critic_opt, v_loss, self.critic_opt.param_groups[0]["params"])
                 stats["value_loss"] = v_loss.item()
-        stats["context_loss"] = self.context.last_loss
+        stats.update(self.context.loss_stats())
         stats.update({"cpo_case_mean": float(np.mean(cases)),
                       "cpo_infeasible_groups": float(np.sum(np.asarray(cases) <= 1)),
                       "line_search_accepted": float(np.mean(accepted)),

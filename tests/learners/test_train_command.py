@@ -54,8 +54,9 @@ def test_pretrain_init_and_evaluate_commands(tmp_path: Path,
     assert metrics["seeds"] == [1, 2] and metrics["episodes"] == 2
     # the idm reference on the toy task is its optimum: at least as good as the policy
     assert metrics["idm"]["return_mean"] >= metrics["return_mean"] - 1e-9
-    with pytest.raises(SystemExit, match=r"no demos\.npz"):
-        main(["train", "--method", "mappo", "--scenario", "toy-constrained-v0",
-              "--init", str(tmp_path / "nothing"), "--out", str(runs)])
-    with pytest.raises(SystemExit, match="holds no trained policy"):
-        main(["evaluate", str(tmp_path), "--out", str(out)])
+    capsys.readouterr()
+    assert main(["train", "--method", "mappo", "--scenario", "toy-constrained-v0",
+                 "--init", str(tmp_path / "nothing"), "--out", str(runs)]) == 2
+    assert "no demos.npz" in capsys.readouterr().err
+    assert main(["evaluate", str(tmp_path), "--out", str(tmp_path / "elsewhere")]) == 2
+    assert "holds no trained policy" in capsys.readouterr().err

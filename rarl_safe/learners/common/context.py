@@ -43,7 +43,9 @@ class ContextTrainer:
         self.opt = Adam(head.parameters(), lr=lr, eps=1e-5)
         self._rows: list[dict[str, np.ndarray]] = []
         self._steps = 0
-        self.last_loss = float("nan")
+        # None until the head has trained once (no labelled rows yet): a reported loss must be
+        # finite (learners/common/finite.py), and "no loss yet" is not a NaN loss.
+        self.last_loss: float | None = None
         self.trainings = 0
 
     def record(self, obs: np.ndarray, risk: np.ndarray, labels: np.ndarray,
@@ -60,6 +62,10 @@ class ContextTrainer:
         self._steps += 1
         if self._steps >= self.every_steps:
             self.train()
+
+    def loss_stats(self) -> dict[str, float]:
+        """``{"context_loss": last loss}`` for an update's stats, ``{}`` before any training."""
+        return {} if self.last_loss is None else {"context_loss": self.last_loss}
 
     def train(self) -> None:
         rows, self._rows, self._steps = self._rows, [], 0
@@ -89,11 +95,12 @@ class ContextTrainer:
                for k in names if self._rows and k in self._rows[0]}
         return {"opt": self.opt.state_dict(), "steps": self._steps,
                 "rows": torch.tensor([len(r["labels"]) for r in self._rows], dtype=torch.int64),
-                "fields": cat, "trainings": self.trainings}
+                "fields": cat, "trainings": self.trainings, "last_loss": self.last_loss}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.opt.load_state_dict(state["opt"])
         self._steps, self.trainings = int(state["steps"]), int(state["trainings"])
+        self.last_loss = state["last_loss"]  # so that a resumed run logs what it would have
         sizes = state["rows"].tolist()
         fields = {k: v.numpy() for k, v in state["fields"].items()}
         self._rows, at = [], 0

@@ -227,8 +227,7 @@ class OnPolicyBase(Algorithm):
         ent = pi.entropy(dist).mean()
         loss = -surr.mean() - c.entropy_coef * ent
         kl = (old_logp - logp).mean().item()
-        return loss, {"entropy": ent.item(), "context_loss": self.context.last_loss,
-                      "approx_kl": kl}
+        return loss, {"entropy": ent.item(), **self.context.loss_stats(), "approx_kl": kl}
 
     def step(self, opt: torch.optim.Optimizer, loss: torch.Tensor, params: Any) -> None:
         opt.zero_grad()

@@ -269,7 +269,7 @@ class DRARL(Algorithm):
             nn.utils.clip_grad_norm_(self.opt.param_groups[0]["params"], c.max_grad_norm)
             self.opt.step()
             soft_update(self.q_target, self.q, c.tau)
-            stats = {"td_loss": td.item(), "context_loss": self.context.last_loss,
+            stats = {"td_loss": td.item(), **self.context.loss_stats(),
                      "q_mean": float(q_all.detach().max(-1).values.mean())}
         self.pending -= c.train_every
         self.updates += 1
