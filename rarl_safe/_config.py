@@ -49,7 +49,8 @@ def type_problem(hint: Any, value: Any) -> str | None:
     Strict: ``float`` takes an int or a float but no bool and no string, ``int`` no bool and no
     float, ``bool`` only a bool; ``tuple[X, ...]`` and ``tuple[X, Y]`` a tuple (or list) of
     such items; ``X | None`` either; a dataclass an instance of it; a ``Literal`` one of its
-    values. Other annotations (``Any``, callables, paths, mappings) are not checked.
+    values; ``Mapping[K, V]`` (or ``dict[K, V]``) a mapping of such keys and values. Other
+    annotations (``Any``, callables, paths) are not checked.
     """
     origin = typing.get_origin(hint)
     if hint is Any:
@@ -67,6 +68,8 @@ def type_problem(hint: Any, value: Any) -> str | None:
         return None if value in allowed else f"must be one of {allowed}, got {_describe(value)}"
     if origin is tuple:
         return _tuple_problem(typing.get_args(hint), value)
+    if origin in (Mapping, dict):
+        return _mapping_problem(typing.get_args(hint), value)
     if hint is float:
         return None if _is_real(value) else f"must be a number (float), got {_describe(value)}"
     if hint is int:
@@ -106,6 +109,20 @@ def _tuple_problem(args: tuple[Any, ...], value: Any) -> str | None:
         problem = type_problem(item_hint, item)
         if problem:
             return f"[{k}] {problem}"
+    return None
+
+
+def _mapping_problem(args: tuple[Any, ...], value: Any) -> str | None:
+    if not isinstance(value, Mapping):
+        return f"must be a table (mapping), got {_describe(value)}"
+    key_hint, value_hint = args if len(args) == 2 else (Any, Any)
+    for key, item in value.items():
+        problem = type_problem(key_hint, key)
+        if problem:
+            return f"key {key!r} {problem}"
+        problem = type_problem(value_hint, item)
+        if problem:
+            return f"[{key!r}] {problem}"
     return None
 
 

@@ -20,25 +20,47 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios._types import check_field_types
 from scenarios.drivers import VType, av_type, human_profiles, truck_type
-from scenarios.registry import ScenarioSpec
+from scenarios.registry import DEMAND_LEVELS, ScenarioSpec
+
+#: Plausible ranges of :class:`DemandConfig` (inclusive); outside them a value is a typo or a
+#: unit error (minutes for seconds, a percentage for a share), not a traffic setting.
+MAX_DURATION_S = 7 * 24 * 3600.0
+MAX_PROFILES = 100
 
 
 @dataclass(frozen=True)
 class DemandConfig:
+    """What traffic to draw for one episode. Types are strict (a string or a bool where a number
+    belongs is an error naming the field); ranges as documented per field."""
+
     demand: str = "medium"
+    """Demand level, one of ``DEMAND_LEVELS`` (``low``, ``medium``, ``heavy``)."""
     av_share: float = 0.3
+    """Share of the drawn vehicles that are AVs (controlled), in [0, 1]."""
     truck_share: float = 0.1
+    """Share of the human-driven vehicles that are trucks, in [0, 1]."""
     duration_s: float = 3600.0
+    """Simulated seconds during which vehicles arrive, in (0, 604 800] (at most a week)."""
     n_profiles: int = 6
+    """Number of human driver profiles, cautious to aggressive, in [1, 100]."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.av_share <= 1.0:
-            raise ValueError("av_share must be in [0, 1]")
-        if not 0.0 <= self.truck_share <= 1.0:
-            raise ValueError("truck_share must be in [0, 1]")
-        if self.duration_s <= 0:
-            raise ValueError("duration_s must be positive")
+        check_field_types(self)
+        if self.demand not in DEMAND_LEVELS:
+            raise ValueError(f"DemandConfig.demand must be one of {DEMAND_LEVELS}, "
+                             f"got {self.demand!r}")
+        for name in ("av_share", "truck_share"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"DemandConfig.{name} must be in [0, 1], got {value!r}")
+        if not 0.0 < self.duration_s <= MAX_DURATION_S:
+            raise ValueError(f"DemandConfig.duration_s must be in (0, {MAX_DURATION_S:.0f}] s, "
+                             f"got {self.duration_s!r}")
+        if not 1 <= self.n_profiles <= MAX_PROFILES:
+            raise ValueError(f"DemandConfig.n_profiles must be in [1, {MAX_PROFILES}], "
+                             f"got {self.n_profiles!r}")
 
 
 @dataclass(frozen=True)

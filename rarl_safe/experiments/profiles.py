@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from rarl_safe._config import check_field_types
+
 #: Method ids of contract C2, in the order of ``rarl_safe.learners.METHODS``.
 METHODS: tuple[str, ...] = ("drarl", "rarl-ac", "mappo-l", "macpo", "biac", "mappo")
 #: The three scenario families (``scenarios.list_scenarios()``).
@@ -26,35 +28,51 @@ REFERENCE_METHOD = "mappo"
 REFERENCE_SHIELD = False
 
 
+#: Plausible ranges of :class:`Budget` and :class:`Profile` (inclusive): beyond them a value is a
+#: typo or a unit error, not a budget any machine spends.
+MAX_ENV_STEPS = 10**9
+MAX_EVAL_EPISODES = 10_000
+MAX_EPISODE_S = 24 * 3600.0
+MAX_WORKERS = 1024
+MAX_SEEDS = 1000
+
+
 @dataclass(frozen=True)
 class Budget:
-    """What one run of a profile may spend (the same for every run of the grid)."""
+    """What one run of a profile may spend (the same for every run of the grid). Types are
+    strict (a string, a bool or a float where an integer belongs is an error naming the field);
+    ranges as documented per field."""
 
     total_env_steps: int
-    """Environment (SUMO) steps of training per run."""
+    """Environment (SUMO) steps of training per run, in [1, 10^9]."""
     eval_every_steps: int
-    """Evaluate every this many environment steps (and at the end of training)."""
+    """Evaluate every this many environment steps (and at the end of training), in
+    [1, total_env_steps]."""
     eval_episodes: int
-    """Evaluation episodes per evaluation (seeds fixed, separate from training seeds)."""
+    """Evaluation episodes per evaluation (seeds fixed, separate from training seeds), in
+    [1, 10 000]."""
     episode_s: float
-    """Simulated seconds per episode (training and evaluation)."""
+    """Simulated seconds per episode (training and evaluation), in (0, 86 400] (a day)."""
     n_workers: int = 1
-    """Parallel SUMO processes for the rollouts of one run."""
+    """Parallel SUMO processes for the rollouts of one run, in [1, 1024]."""
     av_share: float = 0.3
-    """Share of controlled vehicles in the drawn demand."""
+    """Share of controlled vehicles in the drawn demand, in (0, 1]."""
 
     def __post_init__(self) -> None:
-        for name in ("total_env_steps", "eval_every_steps", "eval_episodes", "n_workers"):
+        check_field_types(self)
+        for name, top in (("total_env_steps", MAX_ENV_STEPS), ("eval_every_steps", MAX_ENV_STEPS),
+                          ("eval_episodes", MAX_EVAL_EPISODES), ("n_workers", MAX_WORKERS)):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"Budget.{name} must be a positive int, got {value!r}")
+            if not 1 <= value <= top:
+                raise ValueError(f"Budget.{name} must be in [1, {top}], got {value!r}")
         if self.eval_every_steps > self.total_env_steps:
             raise ValueError(
                 f"Budget.eval_every_steps ({self.eval_every_steps}) exceeds total_env_steps "
                 f"({self.total_env_steps}): there would be a single evaluation"
             )
-        if not self.episode_s > 0:
-            raise ValueError(f"Budget.episode_s must be > 0, got {self.episode_s!r}")
+        if not 0.0 < self.episode_s <= MAX_EPISODE_S:
+            raise ValueError(f"Budget.episode_s must be in (0, {MAX_EPISODE_S:.0f}] s, "
+                             f"got {self.episode_s!r}")
         if not 0.0 < self.av_share <= 1.0:
             raise ValueError(f"Budget.av_share must be in (0, 1], got {self.av_share!r}")
 
@@ -80,7 +98,7 @@ class Profile:
     demands: tuple[str, ...] = DEMANDS
     """Demand levels."""
     seeds: int = 5
-    """Training seeds 0 .. seeds-1."""
+    """Training seeds 0 .. seeds-1, seeds in [1, 1000]."""
     shields: tuple[bool, ...] = (True, False)
     """Shield settings of the grid (each run is one of them)."""
     config_overrides: Mapping[str, Mapping[str, Any]] = field(
@@ -89,13 +107,14 @@ class Profile:
     """Method id -> method config keys to override (e.g. smaller batches for tiny budgets)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         _check_subset("methods", self.methods, METHODS)
         _check_subset("scenarios", self.scenarios, SCENARIOS)
         _check_subset("demands", self.demands, DEMANDS)
         if self.config_overrides:
             _check_subset("config_overrides", tuple(self.config_overrides), METHODS)
-        if not isinstance(self.seeds, int) or self.seeds < 1:
-            raise ValueError(f"Profile.seeds must be a positive int, got {self.seeds!r}")
+        if not 1 <= self.seeds <= MAX_SEEDS:
+            raise ValueError(f"Profile.seeds must be in [1, {MAX_SEEDS}], got {self.seeds!r}")
         if not self.shields or len(set(self.shields)) != len(self.shields):
             raise ValueError(f"Profile.shields must be distinct and non-empty: {self.shields}")
         object.__setattr__(self, "config_overrides", _frozen(self.config_overrides))

@@ -54,7 +54,7 @@ def test_profiles_cover_the_required_grids() -> None:
 def test_profile_and_budget_validation() -> None:
     with pytest.raises(ValueError, match="eval_every_steps"):
         Budget(total_env_steps=100, eval_every_steps=200, eval_episodes=1, episode_s=10.0)
-    with pytest.raises(ValueError, match="total_env_steps must be a positive int"):
+    with pytest.raises(ValueError, match=r"total_env_steps must be in \[1, "):
         Budget(total_env_steps=0, eval_every_steps=1, eval_episodes=1, episode_s=10.0)
     budget = Budget(total_env_steps=100, eval_every_steps=50, eval_episodes=1, episode_s=10.0)
     with pytest.raises(ValueError, match="unknown config_overrides"):
