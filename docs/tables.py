@@ -185,6 +185,77 @@ def shield_sumo_closed_loop(root: Path) -> str:
                   rows).replace("| --- " * 10 + "|", "|---" * 10 + "|")
 
 
+CONTROLLERS = ("sumo", "idm", "random", "careless")
+
+
+def _span(values: list[float]) -> str:
+    """``lo to hi`` of ``values`` (one figure when they agree to two decimals; - when none)."""
+    if not values:
+        return "-"
+    lo, hi = f"{min(values):.2f}", f"{max(values):.2f}"
+    return lo if lo == hi else f"{lo} to {hi}"
+
+
+def shield_controllers(root: Path) -> str:
+    """docs/wrappers.md: benchmarks/shield_controllers.py, per built-in controller and in all.
+
+    The throughput ratio (shielded / unshielded) is taken where the benchmark applies its
+    target: runs whose unshielded twin had no at-fault collision."""
+    d = load(root, "benchmarks/results/shield_controllers.json")
+    rows = []
+    for controller in (*CONTROLLERS, None):
+        runs = [r for r in d["runs"] if controller in (None, r["controller"])]
+        shielded = [r["shielded"] for r in runs]
+        applies = [r for r in runs if r["throughput_target_applies"]]
+        ratios = [r["throughput_ratio"] for r in applies if r["throughput_ratio"] is not None]
+        clean = [r for r in applies if not r["unshielded"]["collisions_total"]]
+        rows.append([
+            "all" if controller is None else f"`{controller}`", str(len(runs)),
+            f"{sum(x['collisions_at_fault'] for x in shielded)} / "
+            f"{sum(r['unshielded']['collisions_at_fault'] for r in runs)}",
+            str(sum(x["fallback_steps"] for x in shielded)),
+            f"{100 * sum(x['intervention_rate'] for x in shielded) / len(shielded):.0f} %",
+            _span(ratios),
+            f"{sum(r['throughput_within_10pct'] for r in applies)} of {len(applies)}",
+            f"{sum(r['throughput_within_10pct'] for r in clean)} of {len(clean)}"])
+    return _table(["controller", "runs", "at-fault collisions (shield / none)",
+                   "fallback vehicle-steps", "mean intervention rate",
+                   "throughput ratio shield / none", "within 10 %",
+                   "within 10 %, no collision at all unshielded"], rows)
+
+
+HIGHWAY_ENV = ("benchmarks/results/shield_highway_env.json",
+               "benchmarks/results/shield_highway_env_junctions.json")
+
+
+def shield_highway_env(root: Path) -> str:
+    """docs/wrappers.md: benchmarks/shield_highway_env.py, per env and agent, and in all."""
+    rows = []
+    episodes = crashes_shielded = crashes_unshielded = capped = 0
+    for rel in HIGHWAY_ENV:
+        d = load(root, rel)
+        for key, v in d["summary"].items():
+            env, agent = key.split("/")
+            n_capped = sum(1 for r in d["runs"]
+                           if r["env"] == env and r["agent"] == agent and r["shield"]
+                           and r["capped"])
+            rows.append([f"`{env}`", agent, str(v["crashes_shielded"]),
+                         str(v["crashes_unshielded"]), str(v["episodes"]), str(n_capped),
+                         f"{100 * v['intervention_rate']:.0f} %",
+                         f"{v['mean_speed_shielded_mps']:.1f} / "
+                         f"{v['mean_speed_unshielded_mps']:.1f}"])
+            episodes += v["episodes"]
+            crashes_shielded += v["crashes_shielded"]
+            crashes_unshielded += v["crashes_unshielded"]
+            capped += n_capped
+    rows.append(["all", "", str(crashes_shielded), str(crashes_unshielded), str(episodes),
+                 str(capped), "", ""])
+    return _table(["env", "agent", "crashes with shield", "crashes without", "episodes",
+                   "capped with shield", "intervened frames",
+                   "mean speed m/s (shield / none)"], rows).replace("| --- " * 8 + "|",
+                                                                    "|---" * 8 + "|")
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
@@ -194,6 +265,8 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "shield-mpc-latency": shield_mpc_latency,
     "shield-mpc-closed-loop": shield_mpc_closed_loop,
     "shield-sumo-closed-loop": shield_sumo_closed_loop,
+    "shield-controllers": shield_controllers,
+    "shield-highway-env": shield_highway_env,
 }
 
 
