@@ -9,7 +9,8 @@ In a Markdown file of docs/, a table rendered here sits between two comment line
 and a single figure in the prose between two inline comments, naming its source file (relative
 to the repository root), the key path into the JSON (dots; list indices are numbers; ``%20``
 for a space inside a key) and a
-format (a Python format spec, or ``n`` for an integer with spaces between thousands)::
+format (a Python format spec, or ``n`` for an integer with spaces between thousands; ``*1e3``
+after it scales, e.g. seconds to milliseconds)::
 
     <!-- value: docs/results/replay/lanker.json context.accuracy .2f -->0.91<!-- /value -->
 
@@ -51,9 +52,13 @@ def load(root: Path, rel: str) -> Any:
 
 
 def fmt(value: Any, spec: str) -> str:
-    """``value`` by a Python format spec; ``n``: an integer with spaces between thousands."""
+    """``value`` by a Python format spec; ``n``: an integer with spaces between thousands; a
+    spec ending in ``*FACTOR`` formats ``value * FACTOR`` (``.3f*1e3``: seconds as ms)."""
     if value is None:
         return "-"
+    spec, _, factor = spec.partition("*")
+    if factor:
+        value = value * float(factor)
     if spec == "n":
         return f"{int(value):,}".replace(",", " ")
     return format(value, spec)
@@ -256,6 +261,50 @@ def shield_highway_env(root: Path) -> str:
                                                                     "|---" * 8 + "|")
 
 
+
+def _risk_update(root: Path, rel: str, default: str, digits: int) -> str:
+    """benchmarks/risk_update.py's output ``rel``: the 20-vehicle risk step over both SUMO
+    references (the world's step and SUMO's ``simulationStep`` call), then the parts; the
+    ``default`` step's ratios in bold, ratios to ``digits`` decimals."""
+    d = load(root, rel)
+
+    def ms(seconds: float) -> str:
+        return f"{seconds * 1e3:.3f} ms"
+
+    def step(label: str, key: str) -> list[str]:
+        mark = "**" if key == default else ""
+        return [label, ms(d[f"{key}_s"]),
+                f"{mark}{d[f'{key}_over_libsumo_step']:.{digits}f}{mark}",
+                f"{mark}{d[f'{key}_over_simulation_step']:.{digits}f}{mark}"]
+
+    rows = [
+        step(f"whole risk step, every member (K = {d['default_n_particles']})", "risk_step_n20"),
+        step("the same, interleaved with the SUMO steps", "risk_step_n20_interleaved"),
+        step(f"K = {d['n_particles']}", "risk_step_n20_k256"),
+        step("members of ensemble weight 0 skipped", "risk_step_n20_weighted_members_only"),
+        [f"parts: features {ms(d['feature_extraction_n20_s'])}, particle filter "
+         f"{ms(d['pf_update_n20_k64_s'])}", "", "", ""],
+        [f"N = 1000: particle filter (K = {d['n_particles']}) "
+         f"{d['pf_update_n1000_s'] * 1e3:.1f} ms, estimator from features "
+         f"{d['estimator_update_from_features_n1000_s'] * 1e3:.1f} ms, features "
+         f"{d['feature_extraction_n1000_s'] * 1e3:.1f} ms", "", "", ""],
+    ]
+    return _table(["20 vehicles, per step", "time",
+                   f"over `World.step` ({ms(d['libsumo_step_highway_medium_s'])})",
+                   f"over `simulationStep` ({ms(d['libsumo_simulation_step_s'])})"], rows)
+
+
+def risk_update(root: Path) -> str:
+    """docs/risk.md: the committed quiet-machine run of benchmarks/risk_update.py."""
+    return _risk_update(root, "benchmarks/results/risk_update.json", "risk_step_n20", 2)
+
+
+def risk_update_loaded(root: Path) -> str:
+    """docs/risk.md: the same benchmark on the loaded machine after the 2026-12-22 changes."""
+    return _risk_update(root, "docs/risk/risk_update_loaded.json",
+                        "risk_step_n20_weighted_members_only", 3)
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
@@ -267,6 +316,8 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "shield-sumo-closed-loop": shield_sumo_closed_loop,
     "shield-controllers": shield_controllers,
     "shield-highway-env": shield_highway_env,
+    "risk-update": risk_update,
+    "risk-update-loaded": risk_update_loaded,
 }
 
 
