@@ -305,6 +305,37 @@ def risk_update_loaded(root: Path) -> str:
                         "risk_step_n20_weighted_members_only", 3)
 
 
+
+def env_step(root: Path) -> str:
+    """docs/scenarios.md: benchmarks/env_step.py, mean step times in microseconds."""
+    d = load(root, "benchmarks/results/env_step.json")
+    rows = [[f"`{r['scenario']}`", r["demand"], f"{r['controlled_mean']:.1f}",
+             *(f"{r[k]:.0f}" for k in ("bare_step_us", "floor_min_step_us", "floor_read_step_us",
+                                       "floor_api_step_us", "env_step_us")),
+             f"{r['ratio']:.2f}", f"{r['floor_api_ratio']:.2f}"] for r in d["rows"]]
+    return _table(["scenario", "demand", "controlled", "bare", "floor min", "floor read",
+                   "floor read + API", "env", "env / bare", "floor read + API / bare"],
+                  rows).replace("| --- " * 10 + "|", "|---" * 10 + "|")
+
+
+def _share(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def junction_collisions(root: Path) -> str:
+    """docs/scenarios.md: benchmarks/junction_collisions.py, per scenario."""
+    d = load(root, "benchmarks/results/junction_collisions.json")
+    rows = [[f"`{name}`", str(v["junction_collisions_with_check"]),
+             str(v["junction_collisions_unreported"]), str(v["junction_collisions_reported_late"]),
+             f"{_share(v['share_unreported'])} (seeds: "
+             f"{_share(v['share_unreported_min_over_seeds'])} to "
+             f"{_share(v['share_unreported_max_over_seeds'])})"]
+            for name, v in d["summary"].items()]
+    return _table(["scenario", "junction collisions (with the check)",
+                   "never reported without it", "reported later without it",
+                   "share never reported"], rows).replace("| --- " * 5 + "|", "|---" * 5 + "|")
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
@@ -318,6 +349,8 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "shield-highway-env": shield_highway_env,
     "risk-update": risk_update,
     "risk-update-loaded": risk_update_loaded,
+    "env-step": env_step,
+    "junction-collisions": junction_collisions,
 }
 
 
