@@ -336,6 +336,78 @@ def junction_collisions(root: Path) -> str:
                    "share never reported"], rows).replace("| --- " * 5 + "|", "|---" * 5 + "|")
 
 
+
+AB = "benchmarks/results/train_throughput_ab"
+
+
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "missed"
+
+
+def _on_off(shield: bool) -> str:
+    return "on" if shield else "off"
+
+
+def train_throughput_ab(root: Path) -> str:
+    """docs/learners/throughput.md: pass 1 of benchmarks/train_throughput_ab.py."""
+    d = load(root, f"{AB}.json")
+    rows = [[f"`{r['method']}`", _on_off(r["shield"]), f"{r['av_share']:.3f}",
+             f"{r['mean_agents']:.1f}", "yes" if r["agents_identical_across_builds"] else "no",
+             f"{r['baseline_env_steps_per_cpu_s']:.1f}", f"{r['new_env_steps_per_cpu_s']:.1f}",
+             f"{r['ratio']:.2f}", _verdict(r["target_met"])] for r in d["results"]]
+    return _table(["method", "shield", "AV share", "agents", "same agents both builds",
+                   "`c896ccc`", "new", "ratio", f"target {d['target_ratio']:g}x"],
+                  rows).replace("| --- " * 9 + "|", "|---" * 9 + "|")
+
+
+def train_throughput_ab_passes(root: Path) -> str:
+    """docs/learners/throughput.md: both passes side by side and the ratio of their means."""
+    one, two = load(root, f"{AB}.json"), load(root, f"{AB}_pass2.json")
+    second = {(r["method"], r["shield"]): r for r in two["results"]}
+    rows = []
+    for a in one["results"]:
+        b = second[(a["method"], a["shield"])]
+        base = a["baseline_env_steps_per_cpu_s"] + b["baseline_env_steps_per_cpu_s"]
+        new = a["new_env_steps_per_cpu_s"] + b["new_env_steps_per_cpu_s"]
+        rows.append([f"`{a['method']}`", _on_off(a["shield"]),
+                     *(f"{r[k]:.1f}" if k != "ratio" else f"{r[k]:.2f}" for r in (a, b)
+                       for k in ("baseline_env_steps_per_cpu_s", "new_env_steps_per_cpu_s",
+                                 "ratio")),
+                     f"{new / base:.2f}", _verdict(new / base >= one["target_ratio"])])
+    return _table(["method", "shield", "`c896ccc` pass 1", "new pass 1", "ratio pass 1",
+                   "`c896ccc` pass 2", "new pass 2", "ratio pass 2", "ratio of the means",
+                   f"target {one['target_ratio']:g}x"],
+                  rows).replace("| --- " * 10 + "|", "|---" * 10 + "|")
+
+
+def env_step_medium(root: Path) -> str:
+    """docs/learners/throughput.md: benchmarks/env_step.py at medium demand, with the
+    safety wrapper against SUMO's ``simulationStep``."""
+    d = load(root, "benchmarks/results/env_step_medium.json")
+    rows = [[f"`{r['scenario']}`", f"{r['controlled_mean']:.1f}",
+             *(f"{r[k]:.0f}" for k in ("bare_step_us", "floor_api_step_us", "env_step_us")),
+             f"{r['env_over_api_floor']:.2f}",
+             _verdict(r["env_over_api_floor"] <= d["target_env_over_api_floor"]),
+             f"{r['wrapper_step_us']:.0f}", f"{r['wrapper_sumo_step_us']:.0f}",
+             f"{r['wrapper_over_sumo_step']:.2f}",
+             _verdict(r["wrapper_over_sumo_step"] <= d["target_wrapper_over_sumo_step"])]
+            for r in d["rows"]]
+    return _table(["scenario", "controlled", "bare", "floor read + API", "env", "env / floor",
+                   f"target {d['target_env_over_api_floor']:g}", "wrapper own",
+                   "`simulationStep`", "wrapper / `simulationStep`",
+                   f"target {d['target_wrapper_over_sumo_step']:g}"],
+                  rows).replace("| --- " * 11 + "|", "|---" * 11 + "|")
+
+
+def env_step_medium_c896ccc(root: Path) -> str:
+    """docs/learners/throughput.md: the same script on the old build ``c896ccc``."""
+    d = load(root, "benchmarks/results/env_step_medium_c896ccc.json")
+    rows = [[f"`{r['scenario']}`", f"{r['env_over_api_floor']:.2f}",
+             f"{r['wrapper_over_sumo_step']:.2f}"] for r in d["rows"]]
+    return _table(["scenario", "env / floor", "wrapper / `simulationStep`"],
+                  rows).replace("| --- " * 3 + "|", "|---" * 3 + "|")
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
@@ -351,6 +423,10 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "risk-update-loaded": risk_update_loaded,
     "env-step": env_step,
     "junction-collisions": junction_collisions,
+    "train-throughput-ab": train_throughput_ab,
+    "train-throughput-ab-passes": train_throughput_ab_passes,
+    "env-step-medium": env_step_medium,
+    "env-step-medium-c896ccc": env_step_medium_c896ccc,
 }
 
 
