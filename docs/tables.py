@@ -9,10 +9,13 @@ In a Markdown file of docs/, a table rendered here sits between two comment line
 and a single figure in the prose between two inline comments, naming its source file (relative
 to the repository root), the key path into the JSON (dots; list indices are numbers; ``%20``
 for a space inside a key) and a
-format (a Python format spec, or ``n`` for an integer with spaces between thousands; ``*1e3``
-after it scales, e.g. seconds to milliseconds)::
+format (a Python format spec, or ``n`` for an integer with spaces between thousands; ``*1e3`` or
+``/60`` after it scales, e.g. seconds to milliseconds or minutes)::
 
     <!-- value: docs/results/replay/lanker.json context.accuracy .2f -->0.91<!-- /value -->
+
+A source ``derived:NAME`` is a figure computed from result files (a range over rows, say) by
+the function registered as NAME in :data:`DERIVED`.
 
 ``python docs/tables.py`` rewrites every block and value from its source; ``python
 docs/tables.py --check`` changes nothing and exits 1 naming each block that differs from what its
@@ -53,12 +56,16 @@ def load(root: Path, rel: str) -> Any:
 
 def fmt(value: Any, spec: str) -> str:
     """``value`` by a Python format spec; ``n``: an integer with spaces between thousands; a
-    spec ending in ``*FACTOR`` formats ``value * FACTOR`` (``.3f*1e3``: seconds as ms)."""
+    spec ending in ``*FACTOR`` or ``/DIVISOR`` formats ``value`` scaled (``.3f*1e3``: seconds
+    as ms, ``.0f/60``: seconds as minutes)."""
     if value is None:
         return "-"
     spec, _, factor = spec.partition("*")
+    spec, _, divisor = spec.partition("/")
     if factor:
         value = value * float(factor)
+    if divisor:
+        value = value / float(divisor)
     if spec == "n":
         return f"{int(value):,}".replace(",", " ")
     return format(value, spec)
@@ -408,6 +415,47 @@ def env_step_medium_c896ccc(root: Path) -> str:
                   rows).replace("| --- " * 3 + "|", "|---" * 3 + "|")
 
 
+
+def train_throughput(root: Path) -> str:
+    """docs/learners/index.md: benchmarks/train_throughput.py, every method, shield off and on."""
+    d = load(root, "benchmarks/results/train_throughput.json")
+    rows = [[f"`{r['method']}`", _on_off(r["shield"]), f"{r['av_share']:.3f}",
+             f"{r['mean_agents']:.1f} ({r['min_agents']}-{r['max_agents']})",
+             f"{r['mean_vehicles']:.0f}", f"{r['env_steps_per_s']:.1f}",
+             f"{r['env_steps_per_cpu_s']:.1f}", f"{r['agent_steps_per_s']:.0f}",
+             f"{r['agent_steps_per_cpu_s']:.0f}",
+             f"{r['env_steps_per_cpu_s_ratio_to_unshielded']:.2f}",
+             str(r["updates_in_window"])] for r in d["results"]]
+    return _table(["method", "shield", "AV share", "agents (min-max)", "vehicles",
+                   "env steps/s (wall)", "env steps per CPU s", "agent-steps/s (wall)",
+                   "agent-steps per CPU s", "CPU ratio on/off", "updates"],
+                  rows).replace("| --- " * 11 + "|", "|---" * 11 + "|")
+
+
+def train_throughput_summary(root: Path) -> dict[str, float]:
+    """Ranges over the rows of benchmarks/results/train_throughput.json, shield on and off:
+    ``{on,off}_{cpu,agents,vehicles}_{min,max}`` and the on/off CPU ratio's ``ratio_min``,
+    ``ratio_max``."""
+    rows = load(root, "benchmarks/results/train_throughput.json")["results"]
+    out: dict[str, float] = {}
+    for side, shield in (("on", True), ("off", False)):
+        for name, key in (("cpu", "env_steps_per_cpu_s"), ("agents", "mean_agents"),
+                          ("vehicles", "mean_vehicles")):
+            values = [r[key] for r in rows if r["shield"] is shield]
+            out[f"{side}_{name}_min"], out[f"{side}_{name}_max"] = min(values), max(values)
+    ratios = [r["env_steps_per_cpu_s_ratio_to_unshielded"] for r in rows if r["shield"]]
+    out["ratio_min"], out["ratio_max"] = min(ratios), max(ratios)
+    out["agents_min"] = min(out["on_agents_min"], out["off_agents_min"])
+    out["agents_max"] = max(out["on_agents_max"], out["off_agents_max"])
+    return out
+
+
+#: Figures derived from result files, for inline values whose source is ``derived:NAME``.
+DERIVED: dict[str, Callable[[Path], Any]] = {
+    "train_throughput": train_throughput_summary,
+}
+
+
 #: Rendered tables: name -> renderer (repository root -> Markdown table).
 TABLES: dict[str, Callable[[Path], str]] = {
     "replay-shared-data": replay_shared_data,
@@ -427,6 +475,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "train-throughput-ab-passes": train_throughput_ab_passes,
     "env-step-medium": env_step_medium,
     "env-step-medium-c896ccc": env_step_medium_c896ccc,
+    "train-throughput": train_throughput,
 }
 
 
@@ -444,7 +493,12 @@ def render(text: str, root: Path, where: str = "") -> tuple[str, list[str]]:
         return f"<!-- table: {name} -->\n{body}<!-- /table -->"
 
     def value(m: re.Match[str]) -> str:
-        got = fmt(lookup(load(root, m["source"]), m["key"]), m["spec"])
+        source = m["source"]
+        if source.startswith("derived:"):
+            data = DERIVED[source.removeprefix("derived:")](root)
+        else:
+            data = load(root, source)
+        got = fmt(lookup(data, m["key"]), m["spec"])
         if got != m["text"]:
             changed.append(f"{where}: value {m['key']} of {m['source']} is {got!r}, the text "
                            f"says {m['text']!r}")
