@@ -51,3 +51,28 @@ def test_a_changed_source_is_caught(tmp_path: Path) -> None:
     assert any("value context.accuracy of docs/results/replay/lanker.json" in s for s in stale)
     assert t.run(tmp_path, check=False) and t.run(tmp_path, check=True) == []  # re-rendered
     assert "| 0.500 (0.587) |" in (tmp_path / "docs/replay.md").read_text()
+
+
+def test_a_changed_benchmark_result_is_caught(tmp_path: Path) -> None:
+    t = tables()
+    results = "benchmarks/results"
+    for rel in ("docs/wrappers.md", "docs/compare.md", f"{results}/shield_controllers.json",
+                f"{results}/shield_highway_env.json",
+                f"{results}/shield_highway_env_junctions.json",
+                f"{results}/train_throughput.json"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / rel, tmp_path / rel)
+    assert t.run(tmp_path, check=True) == []
+    controllers = tmp_path / results / "shield_controllers.json"
+    data = json.loads(controllers.read_text())
+    data["runs"][0]["shielded"]["collisions_at_fault"] = 1  # a shielded at-fault collision
+    controllers.write_text(json.dumps(data))
+    throughput = tmp_path / results / "train_throughput.json"
+    data = json.loads(throughput.read_text())
+    next(r for r in data["results"] if r["shield"])["env_steps_per_cpu_s"] = 999.0
+    throughput.write_text(json.dumps(data))
+    stale = t.run(tmp_path, check=True)
+    assert "docs/wrappers.md: table shield-controllers" in stale
+    assert any("value on_cpu_max of derived:train_throughput is '999'" in s for s in stale)
+    assert t.run(tmp_path, check=False) and t.run(tmp_path, check=True) == []
+    assert "| all | 36 | 1 / 250 |" in (tmp_path / "docs/wrappers.md").read_text()
