@@ -40,6 +40,7 @@ from tables_bench import (
     env_step_medium,
     env_step_medium_c896ccc,
     junction_collisions,
+    parallel_workers,
     risk_update,
     risk_update_loaded,
     shield_controllers,
@@ -199,6 +200,7 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "env-step-medium": env_step_medium,
     "env-step-medium-c896ccc": env_step_medium_c896ccc,
     "train-throughput": train_throughput,
+    "parallel-workers": parallel_workers,
 }
 
 

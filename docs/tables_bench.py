@@ -4,6 +4,7 @@ docs/risk/risk_update_loaded.json)."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -200,6 +201,27 @@ def train_throughput_ab_passes(root: Path) -> str:
                   rows).replace("| --- " * 10 + "|", "|---" * 10 + "|")
 
 
+def train_throughput_ab_summary(root: Path) -> dict[str, float]:
+    """Over the rows of both A/B passes: the ratio of the means (``means_min``, ``means_max``,
+    ``means_geomean``), the single passes' ratios (``single_min``, ``single_max``), and the
+    spread of the baseline's repeats of the ``macpo`` off rerun (``macpo_off_spread``: largest
+    over smallest, less 1)."""
+    one, two = load(root, f"{AB}.json"), load(root, f"{AB}_pass2.json")
+    second = {(r["method"], r["shield"]): r for r in two["results"]}
+    means, singles = [], []
+    for a in one["results"]:
+        b = second[(a["method"], a["shield"])]
+        means.append((a["new_env_steps_per_cpu_s"] + b["new_env_steps_per_cpu_s"])
+                     / (a["baseline_env_steps_per_cpu_s"] + b["baseline_env_steps_per_cpu_s"]))
+        singles += [a["ratio"], b["ratio"]]
+    rerun = load(root, f"{AB}_macpo_off.json")["results"][0]["runs"]["baseline"]
+    rates = [r["env_steps_per_cpu_s"] for r in rerun]
+    return {"means_min": min(means), "means_max": max(means),
+            "means_geomean": math.prod(means) ** (1 / len(means)),
+            "single_min": min(singles), "single_max": max(singles),
+            "macpo_off_spread": max(rates) / min(rates) - 1}
+
+
 def env_step_medium(root: Path) -> str:
     """docs/learners/throughput.md: benchmarks/env_step.py at medium demand, with the
     safety wrapper against SUMO's ``simulationStep``."""
@@ -217,6 +239,17 @@ def env_step_medium(root: Path) -> str:
                    "`simulationStep`", "wrapper / `simulationStep`",
                    f"target {d['target_wrapper_over_sumo_step']:g}"],
                   rows).replace("| --- " * 11 + "|", "|---" * 11 + "|")
+
+
+def env_step_medium_summary(root: Path) -> dict[str, float]:
+    """Ranges over the rows of benchmarks/results/env_step_medium.json: the env over its
+    read + API floor (``floor_min``, ``floor_max``) and the wrapper over ``simulationStep``
+    (``wrapper_min``, ``wrapper_max``)."""
+    rows = load(root, "benchmarks/results/env_step_medium.json")["rows"]
+    floor = [r["env_over_api_floor"] for r in rows]
+    wrapper = [r["wrapper_over_sumo_step"] for r in rows]
+    return {"floor_min": min(floor), "floor_max": max(floor), "wrapper_min": min(wrapper),
+            "wrapper_max": max(wrapper)}
 
 
 def env_step_medium_c896ccc(root: Path) -> str:
@@ -263,7 +296,31 @@ def train_throughput_summary(root: Path) -> dict[str, float]:
     return out
 
 
+
+def parallel_workers(root: Path) -> str:
+    """docs/learners/throughput.md: benchmarks/parallel_workers.py, one row per worker count."""
+    d = load(root, "benchmarks/results/parallel_workers.json")
+    rows = [[str(r["workers"]), f"{r['env_steps_per_s']:.1f}", f"{r['main_cpu_s']:.2g}",
+             f"{r['startup_s']:.1f} s", "yes" if r["dynamo_imported"] else "no"]
+            for r in d["runs"]]
+    return _table(["workers", "env steps per wall s", "main process CPU s",
+                   f"start-up (build + {d['warmup_steps']} steps)", "`torch._dynamo` imported"],
+                  rows).replace("| --- " * 5 + "|", "|---" * 5 + "|")
+
+
+def parallel_workers_summary(root: Path) -> dict[str, float]:
+    """The one-worker run of benchmarks/results/parallel_workers.json: its CPU seconds, wall
+    seconds and their ratio (``cpu_share``, the share of a core it got)."""
+    run = next(r for r in load(root, "benchmarks/results/parallel_workers.json")["runs"]
+               if r["workers"] == 1)
+    return {"cpu_s": run["main_cpu_s"], "wall_s": run["wall_s"],
+            "cpu_share": run["main_cpu_s"] / run["wall_s"]}
+
+
 #: Figures derived from result files, for inline values whose source is ``derived:NAME``.
 DERIVED: dict[str, Callable[[Path], Any]] = {
     "train_throughput": train_throughput_summary,
+    "parallel_workers": parallel_workers_summary,
+    "train_throughput_ab": train_throughput_ab_summary,
+    "env_step_medium": env_step_medium_summary,
 }
