@@ -9,9 +9,13 @@ In a Markdown file of docs/, a table rendered here sits between two comment line
 and a single figure in the prose between two inline comments, naming its source file (relative
 to the repository root), the key path into the JSON (dots; list indices are numbers; ``%20``
 for a space inside a key) and a
-format (a Python format spec, or ``n`` for an integer with spaces between thousands)::
+format (a Python format spec, or ``n`` for an integer with spaces between thousands; ``*1e3`` or
+``/60`` after it scales, e.g. seconds to milliseconds or minutes)::
 
     <!-- value: docs/results/replay/lanker.json context.accuracy .2f -->0.91<!-- /value -->
+
+A source ``derived:NAME`` is a figure computed from result files (a range over rows, say) by
+the function registered as NAME in :data:`DERIVED`.
 
 ``python docs/tables.py`` rewrites every block and value from its source; ``python
 docs/tables.py --check`` changes nothing and exits 1 naming each block that differs from what its
@@ -22,12 +26,30 @@ and registering it in :data:`TABLES` with the JSON files it reads.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+# The renderers live beside this file (also when a test loads it by its path).
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tables_bench import (
+    DERIVED,
+    env_step,
+    env_step_medium,
+    env_step_medium_c896ccc,
+    junction_collisions,
+    parallel_workers,
+    risk_update,
+    risk_update_loaded,
+    shield_controllers,
+    shield_highway_env,
+    train_throughput,
+    train_throughput_ab,
+    train_throughput_ab_passes,
+)
+from tables_common import _table, fmt, load, lookup
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLAY_RESULTS = "docs/results/replay"
@@ -43,33 +65,6 @@ BLOCK = re.compile(r"^<!-- table: (?P<name>[\w-]+) -->\n(?P<body>.*?)^<!-- /tabl
                    re.MULTILINE | re.DOTALL)
 VALUE = re.compile(r"<!-- value: (?P<source>\S+) (?P<key>\S+) (?P<spec>\S+) -->(?P<text>.*?)"
                    r"<!-- /value -->", re.DOTALL)
-
-
-def load(root: Path, rel: str) -> Any:
-    with (root / rel).open(encoding="utf-8") as fh:
-        return json.load(fh)
-
-
-def fmt(value: Any, spec: str) -> str:
-    """``value`` by a Python format spec; ``n``: an integer with spaces between thousands."""
-    if value is None:
-        return "-"
-    if spec == "n":
-        return f"{int(value):,}".replace(",", " ")
-    return format(value, spec)
-
-
-def lookup(data: Any, key: str) -> Any:
-    """``data``'s item at the dotted ``key`` (``%20`` in a key part stands for a space)."""
-    for part in (p.replace("%20", " ") for p in key.split(".")):
-        data = data[int(part)] if isinstance(data, list) else data[part]
-    return data
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
 
 
 def _rate(x: float) -> str:
@@ -194,6 +189,18 @@ TABLES: dict[str, Callable[[Path], str]] = {
     "shield-mpc-latency": shield_mpc_latency,
     "shield-mpc-closed-loop": shield_mpc_closed_loop,
     "shield-sumo-closed-loop": shield_sumo_closed_loop,
+    "shield-controllers": shield_controllers,
+    "shield-highway-env": shield_highway_env,
+    "risk-update": risk_update,
+    "risk-update-loaded": risk_update_loaded,
+    "env-step": env_step,
+    "junction-collisions": junction_collisions,
+    "train-throughput-ab": train_throughput_ab,
+    "train-throughput-ab-passes": train_throughput_ab_passes,
+    "env-step-medium": env_step_medium,
+    "env-step-medium-c896ccc": env_step_medium_c896ccc,
+    "train-throughput": train_throughput,
+    "parallel-workers": parallel_workers,
 }
 
 
@@ -211,7 +218,12 @@ def render(text: str, root: Path, where: str = "") -> tuple[str, list[str]]:
         return f"<!-- table: {name} -->\n{body}<!-- /table -->"
 
     def value(m: re.Match[str]) -> str:
-        got = fmt(lookup(load(root, m["source"]), m["key"]), m["spec"])
+        source = m["source"]
+        if source.startswith("derived:"):
+            data = DERIVED[source.removeprefix("derived:")](root)
+        else:
+            data = load(root, source)
+        got = fmt(lookup(data, m["key"]), m["spec"])
         if got != m["text"]:
             changed.append(f"{where}: value {m['key']} of {m['source']} is {got!r}, the text "
                            f"says {m['text']!r}")
