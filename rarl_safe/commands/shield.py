@@ -37,7 +37,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="also run the same seed without the shield and report it under "
                         "'unshielded'")
     p.add_argument("--av-share", type=float, default=0.3,
-                   help="share of the vehicles that the controller drives")
+                   help="share of the vehicles that the controller drives (0: the human-only "
+                        "reference, no controlled vehicle)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default runs/shield/SCENARIO__DEMAND__CONTROLLER__sSEED)")
     p.set_defaults(handler=run)

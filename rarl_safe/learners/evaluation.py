@@ -18,7 +18,10 @@ Metrics (one dict per evaluation; docs/learners/index.md):
   vehicle-steps; ``travel_time_s``: mean time an agent spent in the episode;
 * ``context_accuracy``: the context head's accuracy on the labelled agent-steps;
 * ``intervention_rate``: share of agent-steps the shield changed; ``fallback_steps``:
-  agent-steps on the shield's fallback.
+  agent-steps on the shield's fallback;
+* ``deadlock_s``: seconds the network stood still (mean speed below 0.1 m/s for 60 s or
+  longer), summed over episodes; ``vehicles_stuck_60s``: most vehicles at once that had stood
+  for 60 s, over the episodes (:mod:`scenarios.sumo.deadlock`).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
     speed_n = agent_steps = intervened = ctx_ok = ctx_n = 0
     throughput: list[float] = []
     alive_s: list[float] = []
+    deadlock_s, stuck = 0.0, 0
     inner = scenario_env(env)
     try:
         for k in range(episodes):
@@ -95,6 +99,9 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
                         tot["collisions_at_fault"] += int(verdict["at_fault"] is not None)
                     seen = len(events)
                 if end is not None:
+                    if inner is not None:
+                        deadlock_s += inner.world.deadlock.deadlock_s
+                        stuck = max(stuck, inner.world.deadlock.vehicles_stuck_60s)
                     s = end["summary"]
                     returns.append(s["return_mean"])
                     costs.append(s["cost_mean"])
@@ -117,4 +124,5 @@ def evaluate(algo: Algorithm, env: Any, *, episodes: int, seed_base: int,
         "travel_time_s": float(np.mean(alive_s)) if alive_s else 0.0,
         "context_accuracy": ctx_ok / ctx_n if ctx_n else float("nan"),
         "intervention_rate": intervened / agent_steps if agent_steps else 0.0,
+        "deadlock_s": deadlock_s, "vehicles_stuck_60s": stuck,
     }

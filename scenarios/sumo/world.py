@@ -33,6 +33,7 @@ from scenarios.demand import DemandConfig, DemandSample, sample_demand, write_ro
 from scenarios.drivers import is_av_type
 from scenarios.registry import ScenarioSpec, get_spec
 from scenarios.sumo.context import label_contexts
+from scenarios.sumo.deadlock import DeadlockDetector
 from scenarios.sumo.events import CollisionLog, loops_xml
 from scenarios.sumo.junctions import NextLinks, junction_rows
 from scenarios.sumo.lanes import LaneTable
@@ -91,6 +92,7 @@ class World:
         self.extra_args = extra_args
         self.check_junctions = check_junctions  # off only to measure what SUMO then misses
         self.collisions = CollisionLog()
+        self.deadlock = DeadlockDetector(dt_s=step_length)  # scenarios/sumo/deadlock.py
         self.demand_sample: DemandSample | None = None
         self.net: NetInfo = load_netinfo(self.spec.net_file)
         self.lanes = LaneTable(self.net)
@@ -173,6 +175,7 @@ class World:
                   self._last_edge, self._entered, self._routes):
             d.clear()
         self.collisions = CollisionLog()
+        self.deadlock = DeadlockDetector(dt_s=self.dt)
         return self._collect()
 
     def close(self) -> None:
@@ -235,7 +238,9 @@ class World:
         self.sumo.simulationStep()
         self.time_s = float(self.sumo.simulation.getTime())
         self.collisions.record(self.time_s, self.sumo.simulation.getCollisions(), is_av_type)
-        return self._collect()
+        scene = self._collect()
+        self.deadlock.observe(scene, self)
+        return scene
 
     def remove(self, vid: str) -> None:
         """Take vehicle ``vid`` out of SUMO between steps (a collided one under ``warn``).

@@ -40,7 +40,7 @@ def test_smoke(method: str, scenario: str, shield: bool, tmp_path: Path) -> None
     ev = r["evaluations"][-1]
     assert ev["env_steps"] == 70 and ev["episodes"] == 1
     for k in ("return_mean", "cost_mean", "vehicle_km", "mean_speed_mps", "travel_time_s",
-              "context_accuracy", "intervention_rate"):
+              "context_accuracy", "intervention_rate", "deadlock_s", "vehicles_stuck_60s"):
         assert ev[k] is not None and math.isfinite(ev[k]), (k, ev[k])
     assert ev["vehicle_km"] > 0
     if not shield:

@@ -30,7 +30,8 @@ class ShieldRunConfig:
     shielded: bool = True
     """Filter the proposals through the risk posterior and the shield."""
     av_share: float = 0.3
-    """Share of the demand's vehicles that are controlled."""
+    """Share of the demand's vehicles that are controlled; 0 is the human-only reference (no
+    controlled vehicle: the controller and the shield have nothing to do)."""
     conflicts: bool = True
     """Give the shield the junction conflict relations (intersections, roundabouts, merges)."""
 
@@ -43,8 +44,8 @@ class ShieldRunConfig:
                              f"{', '.join(DEMAND_LEVELS)}")
         if not (isinstance(self.steps, int) and self.steps >= 1):
             raise ValueError(f"steps must be an int >= 1, got {self.steps!r}")
-        if not 0.0 < self.av_share <= 1.0:
-            raise ValueError(f"av_share must be in (0, 1], got {self.av_share!r}")
+        if not 0.0 <= self.av_share <= 1.0:
+            raise ValueError(f"av_share must be in [0, 1], got {self.av_share!r}")
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> ShieldRunConfig:

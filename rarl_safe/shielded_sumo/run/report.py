@@ -29,7 +29,8 @@ SCALARS: tuple[str, ...] = (
     "collisions_controlled_involved", "collisions_at_fault", "collisions_background",
     "throughput_veh_per_h", "mean_speed_mps", "travel_time_s", "controlled_arrived",
     "intervention_rate", "accel_intervention_rate", "mean_intervention_mps2",
-    "lane_changes_proposed", "lane_changes_refused", "fallback_steps", "wall_s",
+    "lane_changes_proposed", "lane_changes_refused", "fallback_steps", "deadlock_s",
+    "vehicles_stuck_60s", "wall_s",
 )
 
 
@@ -116,6 +117,8 @@ TABLE_ROWS: tuple[tuple[str, str], ...] = (
     ("mean intervention [m/s^2]", "mean_intervention_mps2"),
     ("lane changes refused / proposed", ""),
     ("fallback vehicle-steps", "fallback_steps"),
+    ("deadlock [s]", "deadlock_s"),
+    ("vehicles stuck 60 s (most at once)", "vehicles_stuck_60s"),
     ("shield latency p50 / p99 [ms]", ""),
 )
 

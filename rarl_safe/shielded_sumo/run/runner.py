@@ -18,7 +18,11 @@ arrived; null if none did), ``intervention_rate`` (controlled vehicle-steps whos
 the shield changed or whose lane change it refused, over all controlled vehicle-steps),
 ``mean_intervention_mps2`` (mean |change| over the vehicle-steps whose acceleration changed),
 ``fallback_steps`` (controlled vehicle-steps on the fallback, maximum braking) and the wall
-time per step of the shield and of the risk update (milliseconds).
+time per step of the shield and of the risk update (milliseconds). Liveness: ``deadlock_s``
+(seconds the network stood still, mean speed below 0.1 m/s, in spells of 60 s or longer),
+``vehicles_stuck_60s`` (most vehicles at once that had stood for 60 s) and ``deadlocks`` (the
+wait-for graph and its cycles of each: :mod:`scenarios.sumo.deadlock`); ``windows``: the same
+kind of figures per 5 simulated minutes (:mod:`rarl_safe.shielded_sumo.run.windows`).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from rarl_safe.shielded_sumo.closed_loop import (
     shield_config_for,
 )
 from rarl_safe.shielded_sumo.run.config import ShieldRunConfig
+from rarl_safe.shielded_sumo.run.windows import WindowLog
 from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
 from scenarios.sumo.world import World
 
@@ -57,10 +62,13 @@ def _latency(ms: list[float]) -> dict[str, float | None]:
 
 
 def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
-               progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+               progress: Callable[[int], None] | None = None, *,
+               stop_when: Callable[[World], bool] | None = None) -> dict[str, Any]:
     """Run ``cfg``; return the metrics (module docstring), ``step_rows`` (one list per step,
     :data:`STEP_COLUMNS`) and the at-fault collision verdicts. ``progress(k)`` is called
-    after every ``k`` steps run."""
+    after every ``k`` steps run. ``stop_when(world)``, asked after every step, ends the run
+    early when true (``stopped_at_step`` then says where; e.g. a soak that stops a
+    network deadlocked for minutes: with teleport off nothing would move again)."""
     seeds = np.random.SeedSequence(cfg.seed).spawn(3)
     world_rng, ctrl_rng, risk_rng = (np.random.default_rng(s) for s in seeds)
     start = time.perf_counter()
@@ -84,6 +92,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         veh_steps = changed = refused = proposed = fallbacks = either = 0
         delta_sum = speed_sum = 0.0
         seen = at_fault = 0
+        log = WindowLog()
+        stopped: int | None = None
         for step in range(cfg.steps):
             accel, lc = check_proposal(ctrl.name, sc, ctrl(sc))
             accel = np.clip(accel, lo, hi)
@@ -121,22 +131,32 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
             for i in sc.controlled_idx.tolist():
                 depart.setdefault(sc.ids[i], sc.time_s)
             judge.observe(sc)
+            if n_ref:
+                _hint_refused(world, sc, ref, lc)
             sc = world.step(safe_a, safe_lc)
-            for vid in world.sumo.simulation.getArrivedIDList():
+            arrived = world.sumo.simulation.getArrivedIDList()
+            for vid in arrived:
                 if vid in depart:
                     travel.append(world.time_s - depart.pop(vid))
             events = world.collisions.events
+            fault_before = at_fault
             for ev in events[seen:]:
                 at_fault += judge.judge(ev, controlled_ids(ev))["at_fault"] is not None
             seen = len(events)
+            log.step(sc.time_s, sc.speed_mps, sc.controlled, len(arrived),
+                     at_fault - fault_before, s_ms, r_ms, world.deadlock.deadlock_s)
             rows.append([step, round(sc.time_s, 3), n_ctrl, n_diff, n_prop, n_ref, n_fb,
                          float(speeds.mean()) if n_ctrl else float("nan"), s_ms, r_ms,
                          seen, at_fault])
             if progress is not None:
                 progress(1)
+            if stop_when is not None and stop_when(world):
+                stopped = step + 1
+                break
         counts = world.collisions.counts()
         throughput = float(sum(world.throughput_vph().values()))
         sim_s = world.time_s
+        live = world.deadlock.metrics()
     verdicts = [v for v in judge.verdicts if v["at_fault"] is not None]
     return {
         "config": asdict(cfg),
@@ -159,7 +179,23 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         "fallback_steps": fallbacks,
         "shield_latency_ms": _latency(shield_ms),
         "risk_latency_ms": _latency(risk_ms),
+        "shield_latency_after_first_ms": _latency(shield_ms[1:]),
+        "risk_latency_after_first_ms": _latency(risk_ms[1:]),
+        "stopped_at_step": stopped,
         "wall_s": time.perf_counter() - start,
+        "deadlock_s": live["deadlock_s"],
+        "vehicles_stuck_60s": live["vehicles_stuck_60s"],
+        "deadlocks": live["deadlocks"],
+        "windows": log.close(),
         "at_fault_events": verdicts,
         "step_rows": rows,
     }
+
+
+def _hint_refused(world: World, sc: Any, refused: np.ndarray, lc: np.ndarray) -> None:
+    """Tell the deadlock detector who a refused lane change waits for: the neighbours on the
+    side it asked for."""
+    ids = sc.ids
+    for (e, nb), side in zip(sc.lat_pairs.tolist(), sc.lat_side.tolist(), strict=True):
+        if refused[e] and int(np.sign(lc[e])) == int(side):
+            world.deadlock.hint(ids[e], ids[nb], "refused lane change")
