@@ -20,7 +20,16 @@ as every other relation) unless it may go:
 
 Two vehicles are never both allowed to go within the margin: a vehicle with priority
 yields to a committed one that will not clear in time, and between two controlled
-vehicles without an assigned priority the one that reaches the entry first goes.
+vehicles without an assigned priority the one that reaches the entry first goes (ties:
+the lower vehicle index, so that first come, first served is a total order).
+
+Liveness (docs/liveness.md): pairwise rules can wait in a circle (a ring of roundabout
+entries, each giving way to the next; four vehicles at a four-way conflict). A controlled
+vehicle *held* by another controlled one that is itself stopped and not committed waits
+for it; where these waits close a cycle, :func:`release_cycles` lets the first vehicle of
+the cycle in one total order (smallest entry distance, then index) go and makes the
+vehicles it waited for stop for it instead: each of them is controlled, not committed, and
+so able to stop at its entry, which keeps the zone free for the one released.
 """
 
 from __future__ import annotations
@@ -114,7 +123,9 @@ def yield_obstacles(
     ctrl = controlled[conflicts.pairs]
     prio = conflicts.priority.copy()
     fcfs = prio == FIRST_COME
-    prio[fcfs] = np.where(reach[fcfs, 0] <= reach[fcfs, 1], 0, 1)
+    first_a = (reach[:, 0] < reach[:, 1]) | (
+        (reach[:, 0] == reach[:, 1]) & (conflicts.pairs[:, 0] < conflicts.pairs[:, 1]))
+    prio[fcfs] = np.where(first_a[fcfs], 0, 1)
     clears_first = np.stack(
         [clear[:, 0] + margin[:, 0] <= reach[:, 1], clear[:, 1] + margin[:, 1] <= reach[:, 0]], 1
     )
@@ -133,10 +144,61 @@ def yield_obstacles(
     clash &= goes[:, 0] & goes[:, 1]
     for side in (0, 1):
         goes[clash & ~committed[:, side], side] = False
-    stops = ctrl & ~goes
+    stops = release_cycles(conflicts.pairs, ctrl & ~goes, ctrl, committed, entry)
     rows, gaps = [], []
     for side in (0, 1):
         stop = stops[:, side]
         rows.append(np.stack([conflicts.pairs[stop, side], np.full(int(stop.sum()), -1)], 1))
         gaps.append(np.maximum(entry[stop, side], 0.0))
     return stops, np.concatenate(rows).astype(np.int64), np.concatenate(gaps)
+
+
+def release_cycles(pairs: NDArray[np.int64], stops: NDArray[np.bool_],
+                   controlled: NDArray[np.bool_], committed: NDArray[np.bool_],
+                   entry_m: FloatArray) -> NDArray[np.bool_]:
+    """Break circular waits among controlled vehicles (module docstring).
+
+    ``stops`` (C, 2): which side of each relation stops. Vehicle ``u`` *waits for* ``w`` when
+    ``u`` stops in a relation with ``w``, ``w`` is controlled, not committed in it, and stops
+    in some relation. In every strongly connected set of that graph (a cycle), the vehicle
+    first in the order (smallest entry distance over its relations, then index) goes if all
+    its stops are waits for members of the set (else the next in that order); those members
+    stop for it instead."""
+    if stops.size == 0 or not stops.any():
+        return stops
+    held_v = np.unique(pairs[stops])
+    waits = stops & controlled[:, ::-1] & ~committed[:, ::-1] & np.isin(pairs[:, ::-1], held_v)
+    if not waits.any():
+        return stops
+    verts = np.unique(pairs[waits | waits[:, ::-1]])  # sorted: searchsorted maps ids
+    n = verts.size
+    c_idx, side = np.nonzero(waits)
+    reach = np.eye(n, dtype=bool)
+    reach[np.searchsorted(verts, pairs[c_idx, side]),
+          np.searchsorted(verts, pairs[c_idx, 1 - side])] = True
+    for _ in range(max(1, int(np.ceil(np.log2(n))))):  # transitive closure by squaring
+        reach |= (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
+    same = reach & reach.T  # mutually reachable: the same cycle
+    key = np.full(n, np.inf)  # smallest entry distance over the vehicle's relations
+    for s_ in (0, 1):
+        m = np.isin(pairs[:, s_], verts)
+        np.minimum.at(key, np.searchsorted(verts, pairs[m, s_]), entry_m[m, s_])
+    out = stops.copy()
+    done: set[int] = set()
+    for k in range(n):
+        members = np.flatnonzero(same[k])
+        if members.size < 2 or k in done:
+            continue
+        done.update(members.tolist())
+        other = pairs[:, ::-1]
+        in_set = np.isin(other, verts[members])
+        for k_r in members[np.lexsort((verts[members], key[members]))].tolist():
+            r = int(verts[k_r])
+            mine = stops & (pairs == r)
+            if not (mine <= (waits & in_set)).all():
+                continue  # it also waits for something outside the cycle: the next one
+            for c in np.flatnonzero(mine.any(axis=1)).tolist():
+                s_r = 0 if pairs[c, 0] == r else 1
+                out[c, s_r], out[c, 1 - s_r] = False, True
+            break
+    return out
