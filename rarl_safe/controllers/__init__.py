@@ -4,6 +4,17 @@ Built-in names: ``sumo`` (SUMO's Krauss + LC2013 with aggressive parameters), ``
 MOBIL in Python), ``random`` (uniform accelerations, random lane changes), ``careless`` (mostly
 full throttle); any other value is a user callable ``module:function``
 (:data:`rarl_safe.controllers.base.UserController`).
+
+Junctions, unshielded (docs/liveness.md): none of them has SUMO's own right-of-way or
+keep-clear. The bridge turns SUMO's checks off for every controlled vehicle (speed mode 32:
+our commands are executed exactly), so SUMO brakes a controlled vehicle neither for a foe
+with priority nor for a red light. ``idm`` and ``sumo`` obey the bridge's junction model
+instead (its virtual obstacles: red lights, conflict yield points, keep-clear stop lines,
+occupied crossings, lane ends; :mod:`scenarios.sumo.junctions`), which is derived from the
+same foe matrix but decides yields by its own gap tests; the hour-long soak shows where that
+locks a network. ``random`` and ``careless`` ignore junctions altogether: they are stress
+proposals for the shield, not drivers; run unshielded they block junctions and collide, by
+design.
 """
 
 from __future__ import annotations

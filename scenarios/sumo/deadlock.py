@@ -109,7 +109,7 @@ class DeadlockDetector:
 
         ``world`` (a started :class:`scenarios.sumo.world.World`, optional) adds what only
         SUMO and the bridge's memory know: the yield gate's state, exit lanes, humans'
-        junction foes."""
+        junction foes. ``where`` gives the lane and position of every vehicle on a cycle."""
         edges = wait_edges(scene, world, self.stop_mps, hints or [])
         ids = scene.ids
         stand = {ids[i] for i in np.flatnonzero(scene.speed_mps < self.stop_mps).tolist()}
@@ -122,8 +122,12 @@ class DeadlockDetector:
         for cyc in cycles:
             for _, _, reason in cyc:
                 on_cycle[reason] = on_cycle.get(reason, 0) + 1
+        index = scene.index()
+        where = {v: f"{scene.lane_ids[index[v]]}@{float(scene.lane_pos_m[index[v]]):.1f}"
+                    f"{' (controlled)' if scene.controlled[index[v]] else ''}"
+                 for cyc in cycles for v, _, _ in cyc}
         return {
-            "time_s": scene.time_s, "since_s": self.low_since, "vehicles": scene.n,
+            "time_s": scene.time_s, "since_s": self.low_since, "where": where, "vehicles": scene.n,
             "standing": len(stand), "controlled_standing": int(np.count_nonzero(
                 scene.controlled & (scene.speed_mps < self.stop_mps))),
             "edges": [list(e) for e in edges],
@@ -214,7 +218,7 @@ def find_cycles(edges: list[tuple[str, str, str]],
     adj: dict[str, list[tuple[str, str]]] = {}
     for a, b, r in edges:
         adj.setdefault(a, []).append((b, r))
-    comp = _components(adj)
+    comp = strong_components(adj)
     cycles: list[list[tuple[str, str, str]]] = []
     for members in comp:
         if len(cycles) >= limit:
@@ -226,7 +230,7 @@ def find_cycles(edges: list[tuple[str, str, str]],
     return cycles
 
 
-def _components(adj: dict[str, list[tuple[str, str]]]) -> list[set[str]]:
+def strong_components(adj: dict[str, list[tuple[str, str]]]) -> list[set[str]]:
     """Strongly connected components with a cycle (size > 1, or a self-loop): Tarjan,
     iterative."""
     index: dict[str, int] = {}

@@ -27,6 +27,8 @@ before it (and its rear not past it).
   roundabout entry, ...) and the same gap-acceptance test fails;
 - never when the ego is inside and the foe outside, nor when the foe follows the ego (its
   leader is the ego: they have merged).
+Yields that wait in a circle (controlled vehicles only, all standing) are broken by one
+order of passage: entry into the junction, then id (:mod:`scenarios.sumo.passage`).
 The ego's arrival time assumes it accelerates at ``EGO_ACCEL`` from its current speed; the
 foe's assumes constant speed, except for an ego whose link has no priority: there the foe is
 the worst case its vType allows and a "go" given once the ego can no longer stop is final
@@ -56,6 +58,7 @@ import numpy as np
 from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.junction_tails import Tails, tail_rows
 from scenarios.sumo.netinfo import NetInfo
+from scenarios.sumo.passage import release_yield_cycles
 from scenarios.sumo.scene import ObstacleRows, _f, _i2
 from scenarios.sumo.yield_gate import YieldGate
 
@@ -289,6 +292,8 @@ def junction_rows(
         y, show = next_links.gate.decide(ids, ei, fj, code[ei], code[fj], minor, y, late,
                                          cover_j, np.maximum(de - CONFLICT_MARGIN_M, 0.0),
                                          speed[ei], ego_in, foe_in)
+    # circular waits between standing controlled vehicles: one order of passage
+    y, show = release_yield_cycles(ids, ei, fj, y, show, controlled, speed, t_in)
     if show.any():
         # an occupied conflict point keeps an outside ego at the stop line (do not enter)
         gap = np.where(~ego_in & foe_in & cover_j, d0[ei], de - CONFLICT_MARGIN_M)
