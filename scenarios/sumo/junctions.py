@@ -26,7 +26,8 @@ before it (and its rear not past it).
 - both outside: when the ego's link has no priority (SUMO's link state: minor green,
   roundabout entry, ...) and the same gap-acceptance test fails;
 - never when the ego is inside and the foe outside, nor when the foe follows the ego (its
-  leader is the ego: they have merged).
+  leader is the ego, or the leader of its leader and so on along a queue:
+  :func:`scenarios.sumo.passage.follows_through`).
 Yields that wait in a circle (controlled vehicles only, all standing) are broken by one
 order of passage: entry into the junction, then id (:mod:`scenarios.sumo.passage`).
 The ego's arrival time assumes it accelerates at ``EGO_ACCEL`` from its current speed; the
@@ -58,7 +59,7 @@ import numpy as np
 from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.junction_tails import Tails, tail_rows
 from scenarios.sumo.netinfo import NetInfo
-from scenarios.sumo.passage import release_yield_cycles
+from scenarios.sumo.passage import follows_through, release_yield_cycles
 from scenarios.sumo.scene import ObstacleRows, _f, _i2
 from scenarios.sumo.yield_gate import YieldGate
 
@@ -281,12 +282,12 @@ def junction_rows(
     late = t_foe < _arrival_s(de + length[ei], speed[ei], EGO_ACCEL) + yield_horizon_s
     y_out = (foe_in & (cover_j | late)) | (~prio[ei] & late)
     y = np.where(ego_in & foe_in, y_both, np.where(ego_in, False, y_out))
-    if following.size:
-        fol = np.zeros((n, n), dtype=bool)
-        real = following[:, 1] >= 0
-        fol[following[real, 0], following[real, 1]] = True
-        y &= ~fol[fj, ei]
-        late &= ~fol[fj, ei]
+    if following.size:  # the foe queues behind the ego (directly or along its queue)
+        ask = np.flatnonzero(y | late)
+        behind = np.zeros(len(ei), dtype=bool)
+        behind[ask] = follows_through(following, fj[ask], ei[ask])
+        y &= ~behind
+        late &= ~behind
     show = y
     if minor.any():  # a "go" given past the point where the ego can stop is final
         y, show = next_links.gate.decide(ids, ei, fj, code[ei], code[fj], minor, y, late,

@@ -13,6 +13,13 @@ its yields are dropped, and those foes yield to it instead. They are standing ou
 conflict points, so the new obstacle (``CONFLICT_MARGIN_M`` before the point, or the stop line)
 lies ahead of them and a standing vehicle can obey it. Humans are never in such a cycle:
 the bridge cannot hold them (SUMO drives them), so a cycle through a human is left alone.
+
+The commonest cycle seen (roundabout, heavy, ``idm``: docs/liveness.md) has a human in it
+and needs no release: an AV standing in the entry, across the ring lane, yields to a ring
+car that queues behind another ring car whose leader is the AV. A foe that *follows the
+ego* through a chain of leaders (:func:`follows_through`) cannot reach the conflict point
+before the ego has moved on, so the ego does not yield to it (the bridge's rule for a
+direct leader, extended along the queue).
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ import numpy as np
 from scenarios.sumo.deadlock import strong_components
 
 STANDING_MPS = 0.5
+FOLLOW_DEPTH = 16  # leader hops searched from a foe for the ego (a queue's length)
 
 
 def release_yield_cycles(ids: list[str], ei: np.ndarray, fj: np.ndarray, y: np.ndarray,
@@ -62,3 +70,28 @@ def release_yield_cycles(ids: list[str], ei: np.ndarray, fj: np.ndarray, y: np.n
                     y[kb] = show[kb] = True
                 break
     return y, show
+
+
+def follows_through(following: np.ndarray, foe: np.ndarray, ego: np.ndarray,
+                    depth: int = FOLLOW_DEPTH) -> np.ndarray:
+    """(P,) whether the ego ``ego[k]`` is reached from ``foe[k]`` along leader rows
+    (``following`` (F, 2) [follower, leader], leader -1 rows ignored): the foe's leader, its
+    leader, ... up to ``depth`` hops."""
+    out = np.zeros(len(foe), dtype=bool)
+    if following.size == 0 or len(foe) == 0:
+        return out
+    leaders: dict[int, list[int]] = {}
+    for f, ld in following[following[:, 1] >= 0].tolist():
+        leaders.setdefault(f, []).append(ld)
+    for k, (j, e) in enumerate(zip(foe.tolist(), ego.tolist(), strict=True)):
+        frontier, seen = [j], {j}
+        for _ in range(depth):
+            nxt = [ld for v in frontier for ld in leaders.get(v, ()) if ld not in seen]
+            if not nxt:
+                break
+            if e in nxt:
+                out[k] = True
+                break
+            seen.update(nxt)
+            frontier = nxt
+    return out

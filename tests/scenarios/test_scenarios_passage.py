@@ -57,3 +57,13 @@ def test_a_vehicle_that_also_waits_outside_the_cycle_is_skipped_for_the_next() -
     # a may not go (c holds it); b goes and a yields to it
     assert {(IDS[a], IDS[b]) for a, b, s in zip(ei, fj, sh, strict=True) if s} == {
         ("a", "b"), ("a", "c"), ("c", "h")}
+
+
+def test_a_foe_queued_behind_the_ego_is_found_along_the_queue() -> None:
+    from scenarios.sumo.passage import follows_through
+
+    # 3 follows 2 follows 1 follows 0 (the ego); 4 follows nobody; a -1 row is no leader
+    rows = np.array([[3, 2], [2, 1], [1, 0], [4, -1]])
+    got = follows_through(rows, np.array([3, 1, 4, 0]), np.array([0, 0, 0, 3]))
+    assert got.tolist() == [True, True, False, False]
+    assert not follows_through(rows, np.array([3]), np.array([0]), depth=2).any()
