@@ -23,6 +23,7 @@ def test_human_only_reference_runs_with_liveness_metrics(tmp_path: Path) -> None
     assert doc["controlled_vehicle_steps"] == 0 and doc["collisions_at_fault"] == 0
     assert doc["deadlock_s"] == 0.0 and doc["vehicles_stuck_60s"] == 0
     assert doc["deadlocks"] == []
+    assert doc["warmup_ms"] > 0  # the kernels were warmed before the first timed step
     (win,) = doc["windows"]  # 30 s: one partial window
     assert win["end_s"] == pytest.approx(30.0) and win["vehicles_end"] > 0
     assert win["mean_speed_mps"] > 1.0 and win["mean_speed_controlled_mps"] is None

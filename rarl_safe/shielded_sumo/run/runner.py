@@ -18,7 +18,8 @@ arrived; null if none did), ``intervention_rate`` (controlled vehicle-steps whos
 the shield changed or whose lane change it refused, over all controlled vehicle-steps),
 ``mean_intervention_mps2`` (mean |change| over the vehicle-steps whose acceleration changed),
 ``fallback_steps`` (controlled vehicle-steps on the fallback, maximum braking) and the wall
-time per step of the shield and of the risk update (milliseconds). Liveness: ``deadlock_s``
+time per step of the shield and of the risk update (milliseconds; compilation and caches are
+warmed before the first timed step by a throw-away filter: ``warmup_ms``). Liveness: ``deadlock_s``
 (seconds the network stood still, mean speed below 0.1 m/s, in spells of 60 s or longer),
 ``vehicles_stuck_60s`` (most vehicles at once that had stood for 60 s) and ``deadlocks`` (the
 wait-for graph and its cycles of each: :mod:`scenarios.sumo.deadlock`); ``windows``: the same
@@ -94,6 +95,7 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         seen = at_fault = 0
         log = WindowLog()
         stopped: int | None = None
+        warmup_ms: float | None = None
         for step in range(cfg.steps):
             accel, lc = check_proposal(ctrl.name, sc, ctrl(sc))
             accel = np.clip(accel, lo, hi)
@@ -101,6 +103,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
             ctrl_mask = sc.controlled
             n_ctrl = int(np.count_nonzero(ctrl_mask))
             s_ms = r_ms = float("nan")
+            if cfg.shielded and warmup_ms is None and sc.n:
+                warmup_ms = _warm_up(shield_cfg, world, sc, accel, lc, cfg)
             if cfg.shielded:
                 t0 = time.perf_counter()
                 filt.update_risk(sc)
@@ -182,6 +186,7 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         "shield_latency_after_first_ms": _latency(shield_ms[1:]),
         "risk_latency_after_first_ms": _latency(risk_ms[1:]),
         "stopped_at_step": stopped,
+        "warmup_ms": warmup_ms,
         "wall_s": time.perf_counter() - start,
         "deadlock_s": live["deadlock_s"],
         "vehicles_stuck_60s": live["vehicles_stuck_60s"],
@@ -190,6 +195,20 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         "at_fault_events": verdicts,
         "step_rows": rows,
     }
+
+
+def _warm_up(shield_cfg: Any, world: World, sc: Any, accel: np.ndarray, lc: np.ndarray,
+             cfg: ShieldRunConfig) -> float:
+    """Compile and fill the caches (numba kernels of the risk update, the shield's) on the
+    first scene with vehicles, with a throw-away filter and generator, before the first timed
+    control step: the run's own posterior and randomness are untouched. Returns its wall
+    time [ms] (``warmup_ms``)."""
+    t0 = time.perf_counter()
+    spare = SumoSafetyFilter(shield_cfg, world.spec.net_file, np.random.default_rng(0),
+                             shield=True, conflicts=cfg.conflicts)
+    spare.update_risk(sc)
+    spare.filter(sc, accel, lc)
+    return 1e3 * (time.perf_counter() - t0)
 
 
 def _hint_refused(world: World, sc: Any, refused: np.ndarray, lc: np.ndarray) -> None:
