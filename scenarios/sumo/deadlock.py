@@ -19,7 +19,8 @@ controlled vehicle to yield to that foe: :mod:`scenarios.sumo.junctions`), ``yie
 same on a link without priority, held by :mod:`scenarios.sumo.yield_gate`), ``blocked exit``
 (keep clear: the controlled vehicle's exit lane has no room; edges to the slow vehicles on
 it), ``sumo right-of-way`` (a human that SUMO's junction model makes wait for a foe:
-``vehicle.getJunctionFoes`` with the ego's response bit set), ``refused lane change`` (hints
+``vehicle.getJunctionFoes`` with the ego's response bit set, foes within
+``JUNCTION_FOE_DIST_M`` of the conflict: a superset of the one it waits for), ``refused lane change`` (hints
 given by the caller, e.g. the shield run: the shield refused a lane change towards those
 neighbours). A standing vehicle with no edge (a red light, an empty road ahead) is reported
 with its nearest virtual obstacle's kind.
@@ -38,7 +39,7 @@ from scenarios.sumo.scene import Scene
 STOP_MPS = 0.1
 WINDOW_S = 60.0
 QUEUE_GAP_M = 10.0  # a standing vehicle waits for a leader closer than this
-JUNCTION_FOE_DIST_M = 30.0  # how far ahead SUMO is asked for a standing human's junction foes
+JUNCTION_FOE_DIST_M = 30.0  # a standing human's junction foes: its look-ahead and theirs
 MAX_DUMPS = 5  # graphs kept per run (one per deadlock; the first ones)
 REASONS: tuple[str, ...] = ("leader", "conflict-zone yield", "yield gate", "blocked exit",
                             "sumo right-of-way", "refused lane change")
@@ -194,9 +195,9 @@ def _sumo_foe_edges(scene: Scene, world: Any, stop_mps: float) -> set[tuple[str,
             foes = veh.getJunctionFoes(ids[i], JUNCTION_FOE_DIST_M)
         except Exception:  # a vehicle SUMO no longer knows has no foes
             continue
-        for foe in foes:
-            foe_id, ego_response = foe[0], bool(foe[7])
-            if ego_response and foe_id in known:
+        for foe in foes:  # (id, egoDist, foeDist, egoExit, foeExit, lanes, egoResponse, ...)
+            foe_id, foe_dist, ego_response = foe[0], float(foe[2]), bool(foe[7])
+            if ego_response and foe_id in known and foe_dist <= JUNCTION_FOE_DIST_M:
                 out.add((ids[i], foe_id, "sumo right-of-way"))
     return out
 
