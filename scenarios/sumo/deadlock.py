@@ -20,10 +20,10 @@ same on a link without priority, held by :mod:`scenarios.sumo.yield_gate`), ``bl
 (keep clear: the controlled vehicle's exit lane has no room; edges to the slow vehicles on
 it), ``sumo right-of-way`` (a human that SUMO's junction model makes wait for a foe:
 ``vehicle.getJunctionFoes`` with the ego's response bit set, foes within
-``JUNCTION_FOE_DIST_M`` of the conflict: a superset of the one it waits for), ``refused lane change`` (hints
-given by the caller, e.g. the shield run: the shield refused a lane change towards those
-neighbours). A standing vehicle with no edge (a red light, an empty road ahead) is reported
-with its nearest virtual obstacle's kind.
+``JUNCTION_FOE_DIST_M`` of the conflict: a superset of the one it waits for), ``refused lane
+change`` (hints given by the caller, e.g. the shield run: the shield refused a lane change
+towards those neighbours). A standing vehicle with no edge (a red light, an empty road
+ahead) is reported with its nearest virtual obstacle's kind.
 """
 
 from __future__ import annotations
