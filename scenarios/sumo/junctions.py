@@ -14,8 +14,9 @@ after a merge the leader relation takes over). (Issue: a left turner whose rear 
 passed the point still blocked a straight path at 200.1 s, intersection, seed 3.)
 
 A controlled vehicle *yields* at a conflict (and gets a leader -1 obstacle ``CONFLICT_MARGIN_M``
-before the point). A vehicle *covers* the point when its front is less than ``AT_POINT_M``
-before it (and its rear not past it).
+before the point; on a link without priority before its path's *first* conflict point, so
+that it never waits standing across another path). A vehicle *covers* the point when its
+front is less than ``AT_POINT_M`` before it (and its rear not past it).
 - both inside the junction: if exactly one covers the point, that one goes (it must clear it);
   else never for a human foe stopped (below ``STOPPED_MPS``) short of the point (it is
   waiting, e.g. a left turner); else when the foe's link had priority and the ego's had not;
@@ -128,6 +129,9 @@ class NextLinks:
         self._tls: dict[str, str] = {}
         self._width: dict[str, float] = {}
         self.conf_sin = conflict_sines(net)
+        # offset of each path's first conflict point (inf: none): where a minor link waits
+        self.first_conf_m = np.min(np.where(np.isnan(net.conf_s_ego), np.inf, net.conf_s_ego),
+                                   axis=1, initial=np.inf)
         self.gate = YieldGate(net)
         self.tails = Tails(net)
 
@@ -289,15 +293,20 @@ def junction_rows(
         y &= ~behind
         late &= ~behind
     show = y
+    # a link without priority waits before its path's first conflict point, never between two
+    # (an AV standing across the ring's outer lane while it waits for the inner one locks it)
+    stop_m = de - CONFLICT_MARGIN_M
+    early_m = d0[ei] + np.maximum(next_links.first_conf_m[code[ei]] - CONFLICT_MARGIN_M, 0.0)
+    stop_m = np.where(minor & (early_m >= 0.0) & (early_m < stop_m), early_m, stop_m)
     if minor.any():  # a "go" given past the point where the ego can stop is final
         y, show = next_links.gate.decide(ids, ei, fj, code[ei], code[fj], minor, y, late,
-                                         cover_j, np.maximum(de - CONFLICT_MARGIN_M, 0.0),
+                                         cover_j, np.maximum(stop_m, 0.0),
                                          speed[ei], ego_in, foe_in)
     # circular waits between standing controlled vehicles: one order of passage
     y, show = release_yield_cycles(ids, ei, fj, y, show, controlled, speed, t_in)
     if show.any():
         # an occupied conflict point keeps an outside ego at the stop line (do not enter)
-        gap = np.where(~ego_in & foe_in & cover_j, d0[ei], de - CONFLICT_MARGIN_M)
+        gap = np.where(~ego_in & foe_in & cover_j, d0[ei], stop_m)
         rows.extend(np.stack([ei[show], np.full(int(show.sum()), -1)], axis=1),
                     np.maximum(gap[show], 0.0), ObstacleKind.CONFLICT)
     return np.stack([ei, fj], axis=1), de, df, y.astype(bool)
