@@ -4,7 +4,12 @@
   (vehicle leaders and the bridge's virtual obstacles: red lights, crossings, yield points,
   lane ends) with the lane's speed limit as desired speed, and
   :func:`scenarios.sumo.reference.mobil_lane_change` (MOBIL, seeded spread of the changes).
-  A sensible driver: the shield should rarely need to act.
+  A sensible driver: the shield should rarely need to act. Where MOBIL keeps the lane, the
+  route decides (``strategic``, default on): SUMO's lane-change model is asked for its
+  strategic wish (``vehicle.getLaneChangeState``: the lane the route needs, e.g. the outer
+  ring lane before a roundabout exit), taken when SUMO does not report it blocked. Without
+  it an AV on a lane that does not lead to its exit stands at the lane's end and, on a full
+  ring, locks it (docs/liveness.md).
 * ``random``: a uniform acceleration over the actuation interval every step and, with
   probability ``lane_change_rate``, a lane change to a random side.
 * ``careless``: the closed loop's proposal
@@ -41,8 +46,9 @@ class IdmMobilController:
 
     name = "idm"
 
-    def __init__(self, speed_factor: float = 1.0) -> None:
+    def __init__(self, speed_factor: float = 1.0, strategic: bool = True) -> None:
         self.speed_factor = speed_factor
+        self.strategic = strategic
         self._world: World | None = None
         self._rng = np.random.default_rng(0)
 
@@ -52,8 +58,29 @@ class IdmMobilController:
     def __call__(self, scene: BridgeScene) -> Proposal:
         v0 = self.speed_factor * lane_speed_limits(scene, self._world)
         accel = np.where(scene.controlled, idm_accel(scene, v0), 0.0)
-        lc = mobil_lane_change(scene, v0, self._rng)
-        return accel, lc.astype(np.int64)
+        lc = mobil_lane_change(scene, v0, self._rng).astype(np.int64)
+        if self.strategic and self._world is not None:
+            lc = strategic_lane_change(self._world, scene, lc)
+        return accel, lc
+
+
+def strategic_lane_change(world: World, scene: BridgeScene, lc: np.ndarray) -> np.ndarray:
+    """``lc`` with SUMO's strategic wish (LC2013, from the route) where it is 0: per controlled
+    vehicle on a normal lane, the side SUMO's model wants for strategic reasons and does not
+    report blocked."""
+    from rarl_safe.controllers.sumo_model import LCA_BLOCKED, LCA_LEFT, LCA_RIGHT, LCA_STRATEGIC
+
+    veh = world.sumo.vehicle
+    out = lc.copy()
+    for i in scene.controlled_idx.tolist():
+        if out[i] != 0 or scene.lane_ids[i].startswith(":"):
+            continue
+        for side, bit in ((-1, LCA_RIGHT), (1, LCA_LEFT)):
+            state = int(veh.getLaneChangeState(scene.ids[i], side)[0])
+            if state & bit and state & LCA_STRATEGIC and not state & LCA_BLOCKED:
+                out[i] = side
+                break
+    return out
 
 
 class RandomController:
