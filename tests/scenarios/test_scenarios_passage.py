@@ -38,12 +38,12 @@ def test_three_controlled_vehicles_waiting_in_a_circle_let_the_first_go() -> Non
 def test_cycles_through_a_human_or_a_moving_vehicle_are_left_alone() -> None:
     ei, fj, show = _pairs([(0, 1), (1, 3), (3, 0)], [(1, 0), (0, 3)])
     ctrl = np.array([True, True, True, False])  # h (3) is human: SUMO drives it
-    y, sh = release_yield_cycles(IDS, ei, fj, show.copy(), show.copy(), ctrl, np.zeros(4),
+    _y, sh = release_yield_cycles(IDS, ei, fj, show.copy(), show.copy(), ctrl, np.zeros(4),
                                  np.full(4, np.inf))
     assert (sh == show).all()
     ei, fj, show = _pairs([(0, 1), (1, 0)], [])
     speed = np.array([0.0, 3.0, 0.0, 0.0])  # b still rolls: not a standstill
-    y, sh = release_yield_cycles(IDS, ei, fj, show.copy(), show.copy(), ctrl, speed,
+    _y, sh = release_yield_cycles(IDS, ei, fj, show.copy(), show.copy(), ctrl, speed,
                                  np.full(4, np.inf))
     assert (sh == show).all()
 
@@ -52,7 +52,7 @@ def test_a_vehicle_that_also_waits_outside_the_cycle_is_skipped_for_the_next() -
     # a and b wait for each other; a also waits for c, which stands for the human h
     ei, fj, show = _pairs([(0, 1), (1, 0), (0, 2), (2, 3)], [])
     ctrl = np.array([True, True, True, False])
-    y, sh = release_yield_cycles(IDS, ei, fj, show.copy(), show.copy(), ctrl, np.zeros(4),
+    _y, sh = release_yield_cycles(IDS, ei, fj, show.copy(), show.copy(), ctrl, np.zeros(4),
                                  np.full(4, np.inf))
     # a may not go (c holds it); b goes and a yields to it
     assert {(IDS[a], IDS[b]) for a, b, s in zip(ei, fj, sh, strict=True) if s} == {
