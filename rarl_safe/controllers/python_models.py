@@ -64,22 +64,53 @@ class IdmMobilController:
         return accel, lc
 
 
+STRATEGIC_GAP_M = 2.0  # least gap to a neighbour on the target lane, plus the time gaps
+STRATEGIC_LEAD_S = 0.5  # time gap to the new leader (at the ego's speed)
+STRATEGIC_FOLLOW_S = 1.0  # time gap of the new follower (at its speed)
+STRATEGIC_BRAKE_MPS2 = 4.0  # the new follower's braking to match the ego's speed
+
+
 def strategic_lane_change(world: World, scene: BridgeScene, lc: np.ndarray) -> np.ndarray:
     """``lc`` with SUMO's strategic wish (LC2013, from the route) where it is 0: per controlled
     vehicle on a normal lane, the side SUMO's model wants for strategic reasons and does not
-    report blocked."""
+    report blocked, if the target lane's gaps are safe by the module's time-gap rule (the
+    change is executed at once, unchecked by SUMO, and its state is a step old)."""
     from rarl_safe.controllers.sumo_model import LCA_BLOCKED, LCA_LEFT, LCA_RIGHT, LCA_STRATEGIC
 
     veh = world.sumo.vehicle
     out = lc.copy()
+    unsafe = _unsafe_sides(scene)
     for i in scene.controlled_idx.tolist():
         if out[i] != 0 or scene.lane_ids[i].startswith(":"):
             continue
         for side, bit in ((-1, LCA_RIGHT), (1, LCA_LEFT)):
+            if (i, side) in unsafe:
+                continue
             state = int(veh.getLaneChangeState(scene.ids[i], side)[0])
             if state & bit and state & LCA_STRATEGIC and not state & LCA_BLOCKED:
                 out[i] = side
                 break
+    return out
+
+
+def _unsafe_sides(scene: BridgeScene) -> set[tuple[int, int]]:
+    """(vehicle, side) whose target lane has a neighbour alongside or too close: the new
+    leader within ``STRATEGIC_GAP_M + STRATEGIC_LEAD_S * v``, the new follower within
+    ``STRATEGIC_GAP_M + STRATEGIC_FOLLOW_S * v_f + (v_f - v)+**2 / (2 STRATEGIC_BRAKE_MPS2)``."""
+    v = scene.speed_mps
+    over = scene.lat_overlap if scene.lat_overlap.size else np.zeros(len(scene.lat_gap_m), bool)
+    out: set[tuple[int, int]] = set()
+    for (i, j), side, role, gap, o in zip(scene.lat_pairs.tolist(), scene.lat_side.tolist(),
+                                          scene.lat_role.tolist(), scene.lat_gap_m.tolist(),
+                                          over.tolist(), strict=True):
+        if role > 0:
+            need = STRATEGIC_GAP_M + STRATEGIC_LEAD_S * float(v[i])
+        else:
+            closing = max(float(v[j]) - float(v[i]), 0.0)
+            need = (STRATEGIC_GAP_M + STRATEGIC_FOLLOW_S * float(v[j])
+                    + closing * closing / (2.0 * STRATEGIC_BRAKE_MPS2))
+        if o or gap < need:
+            out.add((i, int(side)))
     return out
 
 
