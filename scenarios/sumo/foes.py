@@ -19,6 +19,13 @@ bridge covers it:
   pair), while the lanes themselves never overlap;
 * ``unknown``: none of these: a place where the bridge could let two vehicles meet.
 
+A *separated* pair is a conflict all the same: a long vehicle turning sweeps wider than its
+lane (its body is straight, the path curves), and two of them turning into adjacent lanes have
+touched (intersection, heavy, ``idm`` shielded, t = 290.6 s on ``:C_7_0``). So
+:func:`add_separated_conflicts` (called by :func:`scenarios.sumo.netinfo.load_netinfo`) adds
+each one to the bridge's tables at the two paths' point of closest approach: every foe pair
+of SUMO's matrix is then a conflict, a crossing, or the same incoming lane.
+
 A network passes when nothing is ``unknown`` (tests/scenarios/test_scenarios_foe_matrix.py
 walks every junction of every network).
 """
@@ -121,6 +128,25 @@ def _has_conflict(info: NetInfo, via_a: str, via_b: str) -> bool:
 def _min_distance_m(info: NetInfo, via_a: str, via_b: str) -> float:
     pa, pb = _resample(info.path_shape[via_a]), _resample(info.path_shape[via_b])
     return float(np.min(np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)))
+
+
+def add_separated_conflicts(info: NetInfo, net_file: Path) -> int:
+    """Add SUMO's *separated* foe pairs to ``info.conflicts`` (both directions) at the first
+    point of closest approach; returns how many pairs were added (``info`` must be
+    densified again afterwards)."""
+    added = 0
+    for pair in foe_pairs(net_file):
+        if classify(info, pair) != "separated":
+            continue
+        a, b = pair.via_a, pair.via_b
+        pa, pb = _resample(info.path_shape[a]), _resample(info.path_shape[b])
+        dist = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
+        ia, ib = np.unravel_index(int(np.argmax(dist <= dist.min() + 0.05)), dist.shape)
+        s_a, s_b = 0.25 * float(ia), 0.25 * float(ib)
+        info.conflicts.setdefault(a, []).append((b, s_a, s_b))
+        info.conflicts.setdefault(b, []).append((a, s_b, s_a))
+        added += 1
+    return added
 
 
 def uncovered(info: NetInfo, net_file: Path) -> list[tuple[FoePair, str]]:

@@ -189,6 +189,9 @@ def load_netinfo(net_file: Path) -> NetInfo:
                 continue
             clear = diverge_offset(info.path_shape[a], info.path_shape[h])
             info.diverging[a] += [(c, clear) for c, hh in head_of.items() if hh == h]
+    from scenarios.sumo.foes import add_separated_conflicts
+
+    add_separated_conflicts(info, net_file)  # SUMO's foes that the geometry keeps apart
     _densify(info)
     return info
 
