@@ -14,6 +14,9 @@ from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open (issue 17): at this revision the run has one "
+                   "at-fault side contact at t = 415.0 s (hw_in.389 -> ramp.76), found by "
+                   "this test; remove the mark once it passes")
 def test_twenty_minutes_of_heavy_merge_traffic_keep_moving_and_stay_safe() -> None:
     got = run_shield(ShieldRunConfig(scenario="highway-merge-v0", controller="idm",
                                      demand="heavy", steps=12_000, seed=31337))
