@@ -147,7 +147,7 @@ def check(doc: dict[str, Any], runs: dict[str, dict[str, Any]], hour_s: float
         out["latency"] = (None if lat["p99"] is None else lat["max"] <= 10.0 * lat["p99"])
     rss = [w["rss_mb"] for w in doc["windows"]]
     out["memory"] = bool(rss) and rss[-1] - rss[0] < 50.0
-    return out
+    return {k: None if v is None else bool(v) for k, v in out.items()}
 
 
 def plot(runs: dict[str, dict[str, Any]], path: Path) -> None:
