@@ -46,7 +46,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="also run the same seed without the shield and report it under "
                         "'unshielded'")
     p.add_argument("--av-share", type=share, default=0.3,
-                   help="share of the vehicles that the controller drives")
+                   help="share of the vehicles that the controller drives (0: the human-only "
+                        "reference, no controlled vehicle)")
     sense = p.add_argument_group("sensing (docs/shield_delay.md): delayed, noisy readings")
     sense.add_argument("--sensing-delay-s", type=float, default=0.0,
                        help="true age of own speeds and controlled leaders' readings (V2V)")

@@ -23,7 +23,10 @@ Metrics (one dict per evaluation; docs/learners/index.md):
 * ``per_episode``: the per-episode values of the keys above (same seeds for every policy);
 * ``context_accuracy``: the context head's accuracy on the labelled agent-steps;
 * ``intervention_rate``: share of agent-steps the shield changed; ``fallback_steps``:
-  agent-steps on the shield's fallback.
+  agent-steps on the shield's fallback;
+* ``deadlock_s``: seconds the network stood still (mean speed below 0.1 m/s for 60 s or
+  longer), summed over episodes; ``vehicles_stuck_60s``: most vehicles at once that had stood
+  for 60 s, over the episodes (:mod:`scenarios.sumo.deadlock`).
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
     speed_n = agent_steps = intervened = ctx_ok = ctx_n = 0
     throughput: list[float] = []
     alive_s: list[float] = []
+    deadlock_s, stuck = 0.0, 0
     inner = scenario_env(env)
     seed_list = list(seeds) if seeds is not None else [seed_base + k for k in range(episodes)]
     per_episode: dict[str, list[float]] = {"seed": [], "collisions_total": [],
@@ -114,6 +118,9 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
                         tot["collisions_at_fault"] += int(verdict["at_fault"] is not None)
                     seen = len(events)
                 if end is not None:
+                    if inner is not None:
+                        deadlock_s += inner.world.deadlock.deadlock_s
+                        stuck = max(stuck, inner.world.deadlock.vehicles_stuck_60s)
                     s = end["summary"]
                     returns.append(s["return_mean"])
                     costs.append(s["cost_mean"])
@@ -153,4 +160,5 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
         "context_accuracy": ctx_ok / ctx_n if ctx_n else float("nan"),
         "intervention_rate": intervened / agent_steps if agent_steps else 0.0,
         "warmup_s": warmup_s, "per_episode": per_episode,
+        "deadlock_s": deadlock_s, "vehicles_stuck_60s": stuck,
     }

@@ -18,7 +18,12 @@ arrived; null if none did), ``intervention_rate`` (controlled vehicle-steps whos
 the shield changed or whose lane change it refused, over all controlled vehicle-steps),
 ``mean_intervention_mps2`` (mean |change| over the vehicle-steps whose acceleration changed),
 ``fallback_steps`` (controlled vehicle-steps on the fallback, maximum braking) and the wall
-time per step of the shield and of the risk update (milliseconds).
+time per step of the shield and of the risk update (milliseconds; compilation and caches are
+warmed before the first timed step by a throw-away filter: ``warmup_ms``). Liveness: ``deadlock_s``
+(seconds the network stood still, mean speed below 0.1 m/s, in spells of 60 s or longer),
+``vehicles_stuck_60s`` (most vehicles at once that had stood for 60 s) and ``deadlocks`` (the
+wait-for graph and its cycles of each: :mod:`scenarios.sumo.deadlock`); ``windows``: the same
+kind of figures per 5 simulated minutes (:mod:`rarl_safe.shielded_sumo.run.windows`).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from rarl_safe.shielded_sumo.closed_loop import (
 )
 from rarl_safe.shielded_sumo.recording import WorldRecorder
 from rarl_safe.shielded_sumo.run.config import ShieldRunConfig
+from rarl_safe.shielded_sumo.run.windows import WindowLog
 from rarl_safe.shielded_sumo.safety_filter import SumoSafetyFilter
 from rarl_safe.shielded_sumo.sensing import SensingModel
 from scenarios.sumo.world import World
@@ -62,7 +68,8 @@ def _latency(ms: list[float]) -> dict[str, float | None]:
 def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
                progress: Callable[[int], None] | None = None,
                record: bool = False,
-               should_stop: Callable[[], bool] | None = None) -> dict[str, Any]:
+               should_stop: Callable[[], bool] | None = None, *,
+               stop_when: Callable[[World], bool] | None = None) -> dict[str, Any]:
     """Run ``cfg``; return the metrics (module docstring), ``step_rows`` (one list per step,
     :data:`STEP_COLUMNS`) and the at-fault collision verdicts. ``progress(k)`` is called
     after every ``k`` steps run. ``record``: also return the run's
@@ -70,7 +77,9 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
     in an unshielded run too, from its own generator: the run itself is unchanged). When
     ``should_stop()`` turns true (checked before each step: Ctrl-C or SIGTERM in ``rarl-safe
     shield``) the run ends there and its metrics cover the steps run: ``steps`` counts them and
-    ``partial`` is true (``steps_requested`` the asked)."""
+    ``partial`` is true (``steps_requested`` the asked). ``stop_when(world)``, asked after
+    every step, ends the run early when true (``stopped_at_step`` then says where; e.g. a soak
+    that stops a network deadlocked for minutes: with teleport off nothing would move again)."""
     seeds = np.random.SeedSequence(cfg.seed).spawn(4)  # the first three as before
     world_rng, ctrl_rng, risk_rng, sense_rng = (np.random.default_rng(s) for s in seeds)
     start = time.perf_counter()
@@ -102,6 +111,9 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         delta_sum = speed_sum = 0.0
         seen = at_fault = 0
         risk: np.ndarray | None = None
+        log = WindowLog()
+        stopped: int | None = None
+        warmup_ms: float | None = None
         for step in range(cfg.steps):
             if should_stop is not None and should_stop():
                 break
@@ -112,6 +124,8 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
             ctrl_mask = sc.controlled
             n_ctrl = int(np.count_nonzero(ctrl_mask))
             s_ms = r_ms = float("nan")
+            if cfg.shielded and warmup_ms is None and sc.n:
+                warmup_ms = _warm_up(shield_cfg, world, sc, accel, lc, cfg)
             if cfg.shielded:
                 t0 = time.perf_counter()
                 risk = filt.update_risk(sc)
@@ -145,25 +159,35 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
             for i in sc.controlled_idx.tolist():
                 depart.setdefault(sc.ids[i], sc.time_s)
             judge.observe(sc)
+            if n_ref:
+                _hint_refused(world, sc, ref, lc)
             sc = world.step(safe_a, safe_lc)
-            for vid in world.sumo.simulation.getArrivedIDList():
+            arrived = world.sumo.simulation.getArrivedIDList()
+            for vid in arrived:
                 if vid in depart:
                     travel.append(world.time_s - depart.pop(vid))
             events = world.collisions.events
+            fault_before = at_fault
             for ev in events[seen:]:
                 verdict = judge.judge(ev, controlled_ids(ev))["at_fault"]
                 at_fault += verdict is not None
                 if rec is not None:
                     rec.collision(ev, verdict)
             seen = len(events)
+            log.step(sc.time_s, sc.speed_mps, sc.controlled, len(arrived),
+                     at_fault - fault_before, s_ms, r_ms, world.deadlock.deadlock_s)
             rows.append([step, round(sc.time_s, 3), n_ctrl, n_diff, n_prop, n_ref, n_fb,
                          float(speeds.mean()) if n_ctrl else float("nan"), s_ms, r_ms,
                          seen, at_fault])
             if progress is not None:
                 progress(1)
+            if stop_when is not None and stop_when(world):
+                stopped = step + 1
+                break
         counts = world.collisions.counts()
         throughput = float(sum(world.throughput_vph().values()))
         sim_s = world.time_s
+        live = world.deadlock.metrics()
     verdicts = [v for v in judge.verdicts if v["at_fault"] is not None]
     return {
         "config": asdict(cfg),
@@ -188,8 +212,39 @@ def run_shield(cfg: ShieldRunConfig, controller: Controller | None = None,
         "fallback_steps": fallbacks,
         "shield_latency_ms": _latency(shield_ms),
         "risk_latency_ms": _latency(risk_ms),
+        "shield_latency_after_first_ms": _latency(shield_ms[1:]),
+        "risk_latency_after_first_ms": _latency(risk_ms[1:]),
+        "stopped_at_step": stopped,
+        "warmup_ms": warmup_ms,
         "wall_s": time.perf_counter() - start,
+        "deadlock_s": live["deadlock_s"],
+        "vehicles_stuck_60s": live["vehicles_stuck_60s"],
+        "deadlocks": live["deadlocks"],
+        "windows": log.close(),
         "at_fault_events": verdicts,
         "step_rows": rows,
         **({"recording": rec.recording()} if rec is not None else {}),
     }
+
+
+def _warm_up(shield_cfg: Any, world: World, sc: Any, accel: np.ndarray, lc: np.ndarray,
+             cfg: ShieldRunConfig) -> float:
+    """Compile and fill the caches (numba kernels of the risk update, the shield's) on the
+    first scene with vehicles, with a throw-away filter and generator, before the first timed
+    control step: the run's own posterior and randomness are untouched. Returns its wall
+    time [ms] (``warmup_ms``)."""
+    t0 = time.perf_counter()
+    spare = SumoSafetyFilter(shield_cfg, world.spec.net_file, np.random.default_rng(0),
+                             shield=True, conflicts=cfg.conflicts)
+    spare.update_risk(sc)
+    spare.filter(sc, accel, lc)
+    return 1e3 * (time.perf_counter() - t0)
+
+
+def _hint_refused(world: World, sc: Any, refused: np.ndarray, lc: np.ndarray) -> None:
+    """Tell the deadlock detector who a refused lane change waits for: the neighbours on the
+    side it asked for."""
+    ids = sc.ids
+    for (e, nb), side in zip(sc.lat_pairs.tolist(), sc.lat_side.tolist(), strict=True):
+        if refused[e] and int(np.sign(lc[e])) == int(side):
+            world.deadlock.hint(ids[e], ids[nb], "refused lane change")
