@@ -14,7 +14,7 @@ done
 # the highway is 2 km long: follow the unshielded run's second at-fault vehicle
 $RS render --force "$RUNS/highway-merge-v0/recording.npz" \
     --beside "$RUNS/highway-merge-v0/recording_unshielded.npz" \
-    --follow hw_in.10 --from 10 --to 40 --out "$OUT/highway-merge-v0.gif"
+    --follow hw_in.5 --from 25 --to 55 --out "$OUT/highway-merge-v0.gif"
 $RS render --force "$RUNS/intersection-v0/recording.npz" \
     --beside "$RUNS/intersection-v0/recording_unshielded.npz" \
     --from 10 --to 40 --out "$OUT/intersection-v0.gif"
