@@ -8,8 +8,6 @@ defaults ship as ``rarl_safe/risk/data/risk_params.json`` (written by
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -17,6 +15,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rarl_safe._io import write_json_atomic
 
 FloatArray = NDArray[np.float64]
 
@@ -127,12 +127,8 @@ class RiskParams:
         return params
 
     def save(self, path: Path) -> None:
-        """Write JSON atomically (a reader never sees half a file)."""
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False,
-                                         suffix=".tmp") as fh:
-            json.dump(self.to_json_dict(), fh, indent=1)
-        os.replace(fh.name, path)
+        """Write JSON atomically: a reader never sees half a file (``rarl_safe._io``)."""
+        write_json_atomic(path, self.to_json_dict(), indent=1)
 
     @classmethod
     def load(cls, path: Path) -> RiskParams:

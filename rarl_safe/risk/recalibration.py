@@ -14,8 +14,6 @@ The members keep their SUMO calibration (the map is fitted on the ensemble only)
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rarl_safe._io import write_json_atomic
 from rarl_safe.risk.estimate import RiskEstimate, risk_estimate
 
 FloatArray = NDArray[np.float64]
@@ -105,12 +104,8 @@ class MonotoneMap:
                    int(data.get("n_samples", 0)))
 
     def save(self, path: Path) -> None:
-        """Write JSON atomically."""
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False,
-                                         suffix=".tmp") as fh:
-            json.dump(self.to_json_dict(), fh, indent=1)
-        os.replace(fh.name, path)
+        """Write JSON atomically (``rarl_safe._io.write_json_atomic``)."""
+        write_json_atomic(path, self.to_json_dict(), indent=1)
 
     @classmethod
     def load(cls, path: Path) -> MonotoneMap:
