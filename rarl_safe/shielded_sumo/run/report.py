@@ -17,11 +17,10 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from rarl_safe._io import write_text_atomic
 from rarl_safe.shielded_sumo.run.runner import STEP_COLUMNS
 
 SCALARS: tuple[str, ...] = (
@@ -35,12 +34,8 @@ SCALARS: tuple[str, ...] = (
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp",
-                                     encoding="utf-8", newline="") as fh:
-        fh.write(text)
-    os.replace(fh.name, path)
+    """Write ``text`` to ``path`` atomically (:func:`rarl_safe._io.write_text_atomic`)."""
+    write_text_atomic(path, text)
 
 
 def clean(value: Any) -> Any:
