@@ -65,7 +65,9 @@ def test_a_changed_benchmark_result_is_caught(tmp_path: Path) -> None:
     assert t.run(tmp_path, check=True) == []
     controllers = tmp_path / results / "shield_controllers.json"
     data = json.loads(controllers.read_text())
-    data["runs"][0]["shielded"]["collisions_at_fault"] = 1  # a shielded at-fault collision
+    shielded = sum(r["shielded"]["collisions_at_fault"] for r in data["runs"])
+    unshielded = sum(r["unshielded"]["collisions_at_fault"] for r in data["runs"])
+    data["runs"][0]["shielded"]["collisions_at_fault"] += 1  # one more shielded at-fault
     controllers.write_text(json.dumps(data))
     throughput = tmp_path / results / "train_throughput.json"
     data = json.loads(throughput.read_text())
@@ -75,4 +77,5 @@ def test_a_changed_benchmark_result_is_caught(tmp_path: Path) -> None:
     assert "docs/wrappers.md: table shield-controllers" in stale
     assert any("value on_cpu_max of derived:train_throughput is '999'" in s for s in stale)
     assert t.run(tmp_path, check=False) and t.run(tmp_path, check=True) == []
-    assert "| all | 36 | 1 / 250 |" in (tmp_path / "docs/wrappers.md").read_text()
+    row = f"| all | 36 | {shielded + 1} / {unshielded} |"
+    assert row in (tmp_path / "docs/wrappers.md").read_text()
