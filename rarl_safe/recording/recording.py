@@ -30,8 +30,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -39,6 +37,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rarl_safe._io import write_atomic
 
 CONTROLLED, INTERVENED, FALLBACK, LANE_CHANGE_REFUSED, COLLIDED = 1, 2, 4, 8, 16
 FORMAT_VERSION = 1
@@ -88,26 +88,24 @@ class Recording:
         return [self.lane_xy_m[s[i]:s[i + 1]] for i in range(len(s) - 1)]
 
     def save(self, path: Path | str) -> Path:
-        """Write to ``path`` atomically (a temporary file in the same folder, then a rename)."""
+        """Write to ``path`` atomically (:func:`rarl_safe._io.write_atomic`)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, np.ndarray] = {f.name: getattr(self, f.name) for f in fields(self)
                                          if f.name != "meta"}
         arrays["meta"] = np.array(json.dumps({**self.meta, "format_version": FORMAT_VERSION},
                                              sort_keys=True))
-        with (tempfile.NamedTemporaryFile(dir=path.parent, delete=False, suffix=".tmp") as fh,
-              zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf):
-            for name in sorted(arrays):
-                buf = io.BytesIO()
-                np.lib.format.write_array(buf, np.ascontiguousarray(arrays[name]),
-                                          allow_pickle=False)
-                info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                zf.writestr(info, buf.getvalue())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(fh.name, 0o666 & ~umask)  # a temporary file is private (0600); results are not
-        os.replace(fh.name, path)
+
+        def writer(tmp: Path) -> None:
+            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+                for name in sorted(arrays):
+                    buf = io.BytesIO()
+                    np.lib.format.write_array(buf, np.ascontiguousarray(arrays[name]),
+                                              allow_pickle=False)
+                    info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    zf.writestr(info, buf.getvalue())
+
+        write_atomic(path, writer)
         return path
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from rarl_safe._io import write_atomic
 from rarl_safe.recording.panel import MARKERS, Panel, road_bounds
 from rarl_safe.recording.recording import COLLIDED, CONTROLLED, INTERVENED, Recording
 
@@ -253,8 +254,6 @@ def render(recs: Sequence[Recording], out: Path, cfg: RenderConfig,
 
 def _write_gif(fig: Any, out: Path, count: int, draw: Callable[[int], None], fps: float,
                cmap: Any, progress: Callable[[int], None] | None) -> None:
-    import os
-    import tempfile
 
     from PIL import Image
 
@@ -283,14 +282,11 @@ def _write_gif(fig: Any, out: Path, count: int, draw: Callable[[int], None], fps
                 progress(1)
             yield img
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=out.parent, delete=False, suffix=".gif") as fh:
+    def writer(tmp: Path) -> None:
         head = first.quantize(palette=palette, dither=Image.Dither.NONE)
         if progress is not None:
             progress(1)
-        head.save(fh, format="GIF", save_all=True, append_images=frames(),
+        head.save(tmp, format="GIF", save_all=True, append_images=frames(),
                   duration=round(1000 / fps), loop=0, optimize=False, disposal=1)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(fh.name, 0o666 & ~umask)
-    os.replace(fh.name, out)
+
+    write_atomic(out, writer)
