@@ -23,11 +23,12 @@ load average before and after.
 
 ``--row METHOD on|off SHARE`` measures that one row and prints it as one JSON line (what
 ``benchmarks/train_throughput_ab.py`` runs, under each build's ``PYTHONPATH``, to compare two
-builds in one run).
+builds in one run); ``--calibrate-row METHOD on|off FIRST_SHARE`` runs only the calibration
+of one row and prints the share found (what that script runs with ``--calibrate-new``).
 
 Usage: python benchmarks/train_throughput.py [--steps 600] [--warmup-s 60] [--controlled 10]
        [--tolerance 0.05] [--max-probes 8] [--methods ...] [--av-share S]
-       [--row METHOD on|off SHARE]
+       [--row METHOD on|off SHARE] [--calibrate-row METHOD on|off FIRST_SHARE]
 """
 
 from __future__ import annotations
@@ -183,7 +184,18 @@ def main() -> None:
                     default=Path(__file__).parent / "results" / "train_throughput.json")
     ap.add_argument("--row", nargs=3, metavar=("METHOD", "SHIELD", "SHARE"), default=None,
                     help="measure one row (shield 'on' or 'off') and print it as JSON")
+    ap.add_argument("--calibrate-row", nargs=3, metavar=("METHOD", "SHIELD", "FIRST_SHARE"),
+                    default=None, help="calibrate one row's share from FIRST_SHARE and print "
+                    "it with its probes as JSON")
     a = ap.parse_args()
+    if a.calibrate_row is not None:
+        method, shield, first = a.calibrate_row
+        if shield not in ("on", "off"):
+            raise SystemExit(f"--calibrate-row: shield must be 'on' or 'off', got {shield!r}")
+        with tempfile.TemporaryDirectory(prefix="rarl_tp_") as tmp:
+            share, probes = calibrate(method, shield == "on", a, float(first), Path(tmp))
+        print("SHARE " + json.dumps({"av_share": share, "probes": probes}), flush=True)
+        return
     if a.row is not None:
         method, shield, share = a.row
         if shield not in ("on", "off"):

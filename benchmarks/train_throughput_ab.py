@@ -16,9 +16,15 @@ ratio new / baseline and whether it reaches ``--target`` are written, with the l
 before and after, atomically to ``--out`` (default
 ``benchmarks/results/train_throughput_ab.json``).
 
+With ``--calibrate-new`` the new build's share of every row is calibrated first, under the
+new build, to the same number of agents (``train_throughput.py --calibrate-row``, starting
+from the baseline's share): needed when the builds' traffic differs for one share (the
+demand generator changed after ``c896ccc``, so one share gives the builds different agents).
+Each row then records both shares and both builds' mean agents.
+
 Usage: python benchmarks/train_throughput_ab.py --baseline DIR [--shares-from FILE]
        [--av-share S] [--repeats 2] [--steps 600] [--warmup-s 60] [--methods ...]
-       [--new-first] [--target 3.0] [--out FILE]
+       [--new-first] [--calibrate-new] [--target 3.0] [--out FILE]
 """
 
 from __future__ import annotations
@@ -54,6 +60,21 @@ def run_row(root: Path, method: str, shield: bool, share: float, steps: int,
     return got
 
 
+def calibrate_row(root: Path, method: str, shield: bool, first: float, steps: int,
+                  warmup_s: float) -> dict[str, Any]:
+    """The share giving about 10 agents under the build at ``root`` (its own traffic)."""
+    env = dict(os.environ, PYTHONPATH=str(root))
+    cmd = [sys.executable, str(SCRIPT), "--calibrate-row", method, "on" if shield else "off",
+           f"{first}", "--steps", str(steps), "--warmup-s", str(warmup_s)]
+    out = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True, timeout=3600)
+    if out.returncode != 0:
+        raise RuntimeError(f"calibration {method} shield={shield} failed under {root.name}:\n"
+                           f"{out.stderr[-3000:]}")
+    line = next(x for x in reversed(out.stdout.splitlines()) if x.startswith("SHARE "))
+    got: dict[str, Any] = json.loads(line[6:])
+    return got
+
+
 def shares_from(path: Path) -> dict[tuple[str, bool], float]:
     data = json.loads(path.read_text())
     return {(r["method"], bool(r["shield"])): float(r["av_share"]) for r in data["results"]}
@@ -72,6 +93,9 @@ def main() -> None:
     ap.add_argument("--shields", nargs="*", default=["off", "on"], choices=["off", "on"])
     ap.add_argument("--new-first", action="store_true",
                     help="start every row with the new build (default: the baseline)")
+    ap.add_argument("--calibrate-new", action="store_true",
+                    help="calibrate the new build's share per row to the same ~10 agents "
+                    "(needed when the builds' traffic differs for one share)")
     ap.add_argument("--target", type=float, default=3.0)
     ap.add_argument("--out", type=Path, default=HERE / "results" / "train_throughput_ab.json")
     a = ap.parse_args()
@@ -85,12 +109,18 @@ def main() -> None:
     for method in a.methods:
         for shield in (s == "on" for s in a.shields):
             share = a.av_share if a.av_share is not None else shares[(method, shield)]
+            row_share = {"new": share, "baseline": share}
+            calibration = None
+            if a.calibrate_new:
+                calibration = calibrate_row(NEW_ROOT, method, shield, share, a.steps,
+                                            a.warmup_s)
+                row_share["new"] = float(calibration["av_share"])
             runs: dict[str, list[dict[str, Any]]] = {"new": [], "baseline": []}
             for rep in range(a.repeats):
                 order = ("baseline", "new") if (rep + a.new_first) % 2 == 0 else (
                     "new", "baseline")
                 for b in order:
-                    r = run_row(builds[b], method, shield, share, a.steps, a.warmup_s)
+                    r = run_row(builds[b], method, shield, row_share[b], a.steps, a.warmup_s)
                     r["load_average_1min"] = os.getloadavg()[0]
                     runs[b].append(r)
                     print(f"{method:8s} shield={'on ' if shield else 'off'} {b:8s} "
@@ -101,7 +131,10 @@ def main() -> None:
             ratio = best["new"] / best["baseline"]
             same_agents = {round(x["mean_agents"], 6) for v in runs.values() for x in v}
             rows.append({"method": method, "shield": shield, "av_share": share,
+                         "av_share_by_build": row_share, "new_calibration": calibration,
                          "mean_agents": runs["new"][0]["mean_agents"],
+                         "mean_agents_by_build": {b: v[0]["mean_agents"]
+                                                  for b, v in runs.items()},
                          "agents_identical_across_builds": len(same_agents) == 1,
                          "new_env_steps_per_cpu_s": best["new"],
                          "baseline_env_steps_per_cpu_s": best["baseline"],
