@@ -58,6 +58,16 @@ LANE_CHANGE_THRESHOLD = 0.5
 DEFAULT_ACCEL_LEVELS_MPS2 = (-6.0, -3.0, -1.0, 0.0, 1.0, 2.0)
 
 
+def _weighted_sum(terms: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(A,) rewards ``terms @ w`` summed column by column, left to right: the same float
+    operations as one ``w @ t`` (a short ``dot``) per agent, without a call per agent
+    (a matrix-vector ``terms @ w`` may sum in another order and differ in the last bit)."""
+    out = terms[:, 0] * w[0]
+    for c in range(1, len(w)):
+        out = out + terms[:, c] * w[c]
+    return out
+
+
 class SimulationCrashed(RuntimeError):
     """SUMO failed inside a step; the simulation was closed, call ``reset()``."""
 
@@ -176,12 +186,12 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         accel = np.full(sc.n, np.nan)
         lc = np.zeros(sc.n, dtype=np.int64)
         index = sc.index()
-        rows: list[int] = []
-        for agent in actions:
-            i = index.get(agent)
-            if i is None or agent not in self._live:
-                raise ValueError(f"action for {agent!r}, which is not a live agent")
-            rows.append(i)
+        get = index.get
+        rows = [get(agent) for agent in actions]
+        if None in rows or not self._live.issuperset(actions):
+            for agent, i in zip(actions, rows, strict=True):
+                if i is None or agent not in self._live:
+                    raise ValueError(f"action for {agent!r}, which is not a live agent")
         if not rows:
             return accel, lc
         at = np.array(rows, dtype=np.int64)
@@ -245,14 +255,15 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         terms[n_old:] = 0.0
         barrier = np.asarray(self.cost_fn(sc), dtype=float)[ego] if len(ego) else np.zeros(0)
         barrier[n_old:] = 0.0
-        collided = np.array([a in hit for a in all_ids], dtype=bool)
+        collided = (np.array([a in hit for a in all_ids], dtype=bool) if hit
+                    else np.zeros(len(all_ids), dtype=bool))
         terms[:, 3] = -collided.astype(float)
         obs = dict(zip(all_ids, obs_mat, strict=True))
         cw = self.cost_weights
         infos = self._infos(sc, ego, terms, cw.collision * collided, cw.barrier * barrier,
                             collided, ids=all_ids)
         w = self.weights
-        rew = {a: float(w @ t) for a, t in zip(all_ids, terms, strict=True)}
+        rew = dict(zip(all_ids, _weighted_sum(terms, w).tolist(), strict=True))
         term = dict.fromkeys(all_ids, False)
         trunc = dict.fromkeys(all_ids, False)
         for a in self.agents:  # agents whose vehicle is gone: arrived or removed by a collision

@@ -102,8 +102,8 @@ def conflict_clearance(half_widths: np.ndarray, sin_angle: np.ndarray) -> np.nda
     angle, clipped to [``AT_POINT_M``, ``CLEAR_MAX_M``]."""
     with np.errstate(divide="ignore", invalid="ignore"):
         raw = half_widths / np.abs(sin_angle)
-    return np.clip(np.nan_to_num(raw, nan=CLEAR_MAX_M, posinf=CLEAR_MAX_M), AT_POINT_M,
-                   CLEAR_MAX_M)
+    # fmin takes CLEAR_MAX_M for NaN (no conflict, 0 / 0) and +inf alike (= nan_to_num + clip)
+    return np.maximum(np.fmin(raw, CLEAR_MAX_M), AT_POINT_M)
 
 
 def _arrival_s(dist: np.ndarray, v: np.ndarray, a: float) -> np.ndarray:

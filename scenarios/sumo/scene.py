@@ -191,21 +191,34 @@ def lateral_rows(sumo: Any, ctrl: list[int], ids: list[str], min_gap: dict[str, 
     """Leaders and followers on the left and right lanes of each controlled vehicle.
 
     SUMO answers nothing for a side without a lane (``getParallelLane`` is null: no opposite
-    edges in these networks), so only the sides within ``[0, n_lanes)`` are asked."""
+    edges in these networks), so only the sides within ``[0, n_lanes)`` are asked. Rows come
+    per vehicle in the order of ``_LAT_QUERIES``."""
     out: list[tuple[int, int, int, int, float]] = []
-    neighbors = sumo.vehicle.getNeighbors
+    add = out.append
+    neighbors = raw_libsumo(sumo, "vehicle_getNeighbors") or sumo.vehicle.getNeighbors
+    get = index.get
     li, nl = lane_index.tolist(), n_lanes.tolist()
     for i in ctrl:
         vid = ids[i]
         own = min_gap[vid]
-        has_left, has_right = li[i] + 1 < nl[i], li[i] > 0
-        for s, r, mode in _LAT_QUERIES:
-            if not (has_left if s == 1 else has_right):
-                continue
-            for other, dist in neighbors(vid, mode):
-                j = index.get(other)
+        if li[i] + 1 < nl[i]:  # left lane: leaders (mode 2), followers (mode 0)
+            for other, dist in neighbors(vid, 2):
+                j = get(other)
                 if j is not None:
-                    out.append((i, j, s, r, dist + (own if r == 1 else min_gap[other])))
+                    add((i, j, 1, 1, dist + own))
+            for other, dist in neighbors(vid, 0):
+                j = get(other)
+                if j is not None:
+                    add((i, j, 1, -1, dist + min_gap[other]))
+        if li[i] > 0:  # right lane: leaders (mode 3), followers (mode 1)
+            for other, dist in neighbors(vid, 3):
+                j = get(other)
+                if j is not None:
+                    add((i, j, -1, 1, dist + own))
+            for other, dist in neighbors(vid, 1):
+                j = get(other)
+                if j is not None:
+                    add((i, j, -1, -1, dist + min_gap[other]))
     if not out:
         return (_i2([]), np.zeros(0, dtype=np.int8), np.zeros(0, dtype=np.int8), _f([]),
                 np.zeros(0, dtype=bool))
@@ -214,3 +227,9 @@ def lateral_rows(sumo: Any, ctrl: list[int], ids: list[str], min_gap: dict[str, 
     # a neighbour alongside (overlapping longitudinally) has a negative gap: report 0, flag it
     return (arr[:, :2].astype(np.int64), arr[:, 2].astype(np.int8), arr[:, 3].astype(np.int8),
             np.maximum(gap, 0.0), gap < 0.0)
+
+
+def raw_libsumo(sumo: Any, name: str) -> Any:
+    """libsumo's compiled function ``name`` (e.g. ``"vehicle_getNeighbors"``) without the
+    Python wrapper around it (one frame less per call), or None for a TraCI connection."""
+    return getattr(getattr(sumo, "_libsumo", None), name, None)
