@@ -100,20 +100,29 @@ def run_env(sid: str, demand: str, share: float, warmup_s: float, steps: int,
                episode_s=warmup_s + steps * dt + 60.0)
     cmds: Commands = {}
     real_step = env.world.step
+    recording = {"s": 0.0}
 
     def recording_step(accel: np.ndarray | None = None,
                        lane_change: np.ndarray | None = None) -> Any:
+        t_rec = time.perf_counter()
         sc = env.world.scene
         assert sc is not None
         k = round(env.world.time_s / dt)
         rec = []
-        for i in sc.controlled_idx:
-            a = np.nan if accel is None else accel[i]
+        # the command as the world applies it: bounded by the lane's speed limit and the
+        # vType's interval (World.bounded_accel), else the replay drives another trajectory
+        ctrl = sc.controlled_idx
+        applied = np.full(sc.n, np.nan)
+        if accel is not None and ctrl.size:
+            applied[ctrl] = env.world.bounded_accel(sc, ctrl, np.asarray(accel, dtype=float)[ctrl])
+        for i in ctrl:
+            a = applied[i]
             lc = 0 if lane_change is None else int(lane_change[i])
             if np.isfinite(a) or lc:
                 v = max(0.0, float(sc.speed_mps[i] + a * dt)) if np.isfinite(a) else -1.0
                 rec.append((sc.ids[i], v, lc))
         cmds[k] = rec
+        recording["s"] += time.perf_counter() - t_rec  # the benchmark's, not the env's time
         return real_step(accel, lane_change)
 
     env.world.step = recording_step  # type: ignore[method-assign]
@@ -127,11 +136,12 @@ def run_env(sid: str, demand: str, share: float, warmup_s: float, steps: int,
             acc = idm_accel(sc, _v0(env))
             idx = sc.index()
             actions = {a: np.array([acc[idx[a]], 0.0]) for a in env.agents}
+            recording["s"] = 0.0
             t0 = time.perf_counter()
             env.step(actions)
             t1 = time.perf_counter()
             if env.world.time_s > warmup_s:
-                elapsed += t1 - t0
+                elapsed += t1 - t0 - recording["s"]
                 ctrl.append(len(env.agents))
             k += 1
         n_end = int(env.world.sumo.vehicle.getIDCount()) if env.world._sumo else -1

@@ -95,7 +95,14 @@ class Observer:
         out = np.zeros((a, self.size), dtype=np.float64)
         if a == 0:
             return out.astype(np.float32)
-        lane = self.lane_features(sc, ego)
+        got = scene_lanes(sc)
+        if got is not None:  # the world's lane table: columns by the lane codes
+            codes = got[1][ego]
+            n_lanes, lane_len = got[0].n_lanes[codes].astype(float), got[0].length[codes]
+            internal = got[0].internal[codes].astype(float)
+        else:
+            lane = self.lane_features(sc, ego)
+            n_lanes, lane_len, internal = lane[:, 0], lane[:, 1], lane[:, 2]
         h = sc.heading_deg[ego] if sc.heading_deg.size else np.full(a, np.nan)
         theta = np.deg2rad(np.where(np.isnan(h), 90.0, h))
         f64, i64 = np.float64, np.int64
@@ -103,10 +110,10 @@ class Observer:
         fill_observations(
             out, ego, _c(sc.speed_mps, f64), _c(sc.accel_mps2, f64), _c(sc.length_m, f64),
             _c(sc.lane_index, i64), _c(sc.lane_pos_m, f64), _c(sc.xy_m, f64).reshape(sc.n, 2),
-            _c(sc.controlled, np.bool_), _c(lane[:, 0], f64), _c(lane[:, 1], f64),
-            _c(lane[:, 2], f64), pairs, _c(sc.gap_m, f64), _c(sc.pair_kind, i64),
-            _c(sc.overlap, np.bool_), _rows(sc.lat_pairs), _c(sc.lat_side, i64),
-            _c(sc.lat_role, i64), _c(sc.lat_gap_m, f64), _rows(sc.conflicts),
+            _c(sc.controlled, np.bool_), _c(n_lanes, f64), _c(lane_len, f64),
+            _c(internal, f64), pairs, _c(sc.gap_m, f64), _c(sc.pair_kind, np.int8),
+            _c(sc.overlap, np.bool_), _rows(sc.lat_pairs), _c(sc.lat_side, np.int8),
+            _c(sc.lat_role, np.int8), _c(sc.lat_gap_m, f64), _rows(sc.conflicts),
             _c(sc.conflict_ego_dist_m, f64), _c(sc.conflict_foe_dist_m, f64),
             _c(sc.conflict_ego_yields, np.bool_), np.sin(theta), np.cos(theta), self.k,
             float(self.range_m), float(self.range_m))
@@ -114,10 +121,14 @@ class Observer:
 
 
 def _c(x: np.ndarray, dtype: type) -> np.ndarray:
-    """``x`` as a contiguous array of ``dtype`` (no copy when it already is one)."""
+    """``x`` as a contiguous 1-D array of ``dtype`` (itself when it already is one)."""
+    if x.dtype == dtype and x.ndim == 1 and x.flags.c_contiguous:
+        return x
     return np.ascontiguousarray(x, dtype=dtype).reshape(-1)
 
 
 def _rows(x: np.ndarray) -> np.ndarray:
     """(R, 2) int64 rows of a relation array (an empty one of any shape gives (0, 2))."""
+    if x.dtype == np.int64 and x.ndim == 2 and x.shape[1] == 2 and x.flags.c_contiguous:
+        return x
     return np.ascontiguousarray(x, dtype=np.int64).reshape(-1, 2)
