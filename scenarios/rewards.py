@@ -116,6 +116,9 @@ def reward_terms(sc: Scene, ego: np.ndarray, speed_limit_mps: np.ndarray,
     (collision and arrival are filled in by the environment)."""
     t = np.zeros((len(ego), len(TERM_NAMES)))
     t[:, 0] = np.minimum(sc.speed_mps[ego] / np.maximum(speed_limit_mps, 0.1), 1.0)
-    t[:, 1] = -np.square(np.nan_to_num(accel_mps2) / COMFORT_SCALE_MPS2)
+    a = np.asarray(accel_mps2, dtype=float)
+    if not np.isfinite(a).all():  # nan_to_num is slow: only when there is something to map
+        a = np.nan_to_num(a)
+    t[:, 1] = -np.square(a / COMFORT_SCALE_MPS2)
     t[:, 2] = -(lane_change != 0).astype(float)
     return t

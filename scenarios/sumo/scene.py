@@ -11,6 +11,7 @@ obstacles are produced for controlled vehicles only (SUMO's own models handle th
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -132,18 +133,21 @@ class ObstacleRows:
         return np.concatenate(parts)
 
 
-def leader_rows(leads: list[Any], min_gap: np.ndarray, index: dict[str, int],
+def leader_rows(leads: Sequence[Any], min_gap: np.ndarray, index: dict[str, int],
                 rows: ObstacleRows) -> None:
     """Same-lane leaders from the VAR_LEADER subscription (``leads[i]`` = (leader id, distance),
     traci: None); SUMO's distance excludes the follower's minGap, which is added back to get
     the bumper-to-bumper gap."""
-    found = [(i, index[ld[0]], ld[1]) for i, ld in enumerate(leads) if ld and ld[0] in index]
+    get = index.get
+    found = [(i, j, ld[1]) for i, ld in enumerate(leads)
+             if ld and (j := get(ld[0])) is not None]
     if not found:
         return
-    arr = np.array(found, dtype=float)
-    f = arr[:, 0].astype(np.int64)
-    pairs = np.stack([f, arr[:, 1].astype(np.int64)], axis=1)
-    rows.extend(pairs, arr[:, 2] + min_gap[f], ObstacleKind.VEHICLE)
+    fol, lead, dist = zip(*found, strict=True)
+    f = np.array(fol, dtype=np.int64)
+    pairs = np.empty((len(f), 2), dtype=np.int64)
+    pairs[:, 0], pairs[:, 1] = f, lead
+    rows.extend(pairs, np.array(dist, dtype=float) + min_gap[f], ObstacleKind.VEHICLE)
 
 
 def tls_rows(sumo: Any, ctrl: list[int], ids: list[str], rows: ObstacleRows,

@@ -29,6 +29,7 @@ from __future__ import annotations
 import shutil
 import sys
 import tempfile
+from operator import itemgetter
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -68,6 +69,8 @@ LANE_CHANGE_MODE_NO_AUTONOMY = 0
 SUB_VARS = (VAR_SPEED, VAR_LANE_ID, VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION)
 SUB_VARS_CONTROLLED = (*SUB_VARS, VAR_ROUTE_INDEX, VAR_ANGLE)
 _ACTIVE: dict[str, Any] = {}  # backend "libsumo" -> the open World
+_PICK = itemgetter(VAR_SPEED, VAR_LANEPOSITION, VAR_ACCELERATION, VAR_POSITION, VAR_LANE_ID,
+                   VAR_LEADER)
 
 
 class WorldAlreadyRunning(RuntimeError):
@@ -104,8 +107,9 @@ class World:
         self.lanes = LaneTable(self.net)
         self._links: NextLinks | None = None
         self._targets: TargetLanes | None = None
-        self._static: tuple[list[str], dict[str, int], np.ndarray, np.ndarray, np.ndarray] = (
-            [], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
+        self._static: tuple[list[str], dict[str, int], np.ndarray, np.ndarray, np.ndarray,
+                            np.ndarray] = ([], {}, np.zeros(0), np.zeros(0),
+                                           np.zeros(0, dtype=bool), np.zeros((0, 2)))
         self._sumo: Any = None
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._loops: list[tuple[str, str, float]] = []
@@ -178,7 +182,8 @@ class World:
         self.time_s = 0.0
         self._links = NextLinks(self._sumo, self.net)
         self._targets = TargetLanes(self._sumo, self.net, self._links)
-        self._static = ([], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
+        self._static = ([], {}, np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool),
+                        np.zeros((0, 2)))
         for d in (self._ctrl, self._len, self._min_gap, self._lane_idx, self._last_lc,
                   self._last_edge, self._entered, self._routes, self._accel_bounds):
             d.clear()
@@ -249,13 +254,22 @@ class World:
         else:
             limit = np.array([self.net.lane_speed_mps.get(sc.lane_ids[i], DEFAULT_SPEED_MPS)
                               for i in ctrl.tolist()], dtype=float)
-        bounds = np.array([self._accel_bounds.get(sc.ids[i], (-np.inf, np.inf))
-                           for i in ctrl.tolist()], dtype=float).reshape(len(ctrl), 2)
+        bounds = self._bounds_of(sc)[ctrl]
         out = np.minimum(a, (limit - v) / self.dt)
         out = np.minimum(np.maximum(out, bounds[:, 0]), bounds[:, 1])
         out = np.where(np.isfinite(a), out, np.nan)
         self.last_clipped = int(np.sum(np.isfinite(a) & (np.abs(out - a) > 1e-9)))
         return out
+
+    def _bounds_of(self, sc: Scene) -> np.ndarray:
+        """(N, 2) vType acceleration interval of the scene's vehicles (-inf, inf for those
+        without one), built once per scene."""
+        got: np.ndarray | None = sc.__dict__.get("_accel_bounds")
+        if got is None:
+            get, free = self._accel_bounds.get, (-np.inf, np.inf)
+            got = np.array([get(v, free) for v in sc.ids], dtype=float).reshape(sc.n, 2)
+            sc.__dict__["_accel_bounds"] = got
+        return got
 
     def loop_counts(self) -> dict[str, int]:
         """Vehicles past each measurement edge's loops since the start (summed over its
@@ -329,17 +343,21 @@ class World:
             veh.setLaneChangeMode(vid, LANE_CHANGE_MODE_NO_AUTONOMY)
 
     def _static_arrays(self, ids: list[str]) -> tuple[dict[str, int], np.ndarray, np.ndarray,
-                                                      np.ndarray]:
-        """Index, length, minGap and controlled of the vehicles, rebuilt when ``ids`` change."""
+                                                      np.ndarray, np.ndarray]:
+        """Index, length, minGap, controlled and (N, 2) vType acceleration interval (-inf, inf
+        for humans) of the vehicles, rebuilt when ``ids`` change."""
         st = self._static
         if st[0] != ids:
             n = len(ids)
+            free = (-np.inf, np.inf)
             st = (ids, {v: i for i, v in enumerate(ids)},
                   np.array([self._len[v] for v in ids], dtype=float).reshape(n),
                   np.array([self._min_gap[v] for v in ids], dtype=float).reshape(n),
-                  np.array([self._ctrl.get(v, False) for v in ids], dtype=bool).reshape(n))
+                  np.array([self._ctrl.get(v, False) for v in ids], dtype=bool).reshape(n),
+                  np.array([self._accel_bounds.get(v, free) for v in ids],
+                           dtype=float).reshape(n, 2))
             self._static = st
-        return st[1], st[2], st[3], st[4]
+        return st[1], st[2], st[3], st[4], st[5]
 
     def _collect(self) -> Scene:
         sim = self.sumo.simulation
@@ -354,20 +372,23 @@ class World:
         # (libsumo can hand back results of a previous, closed run: keep this run's vehicles)
         ids = [v for v, s in subs.items() if v in self._len and VAR_LEADER in s]
         n = len(ids)
-        index, length, min_gap, controlled = self._static_arrays(ids)
+        index, length, min_gap, controlled, bounds = self._static_arrays(ids)
         vals = [subs[v] for v in ids]
-        # one pass over the results, then one contiguous array per column: the observer,
-        # the risk posterior and the shield read these arrays as they are (no copies)
-        num = np.array([(s[VAR_SPEED], s[VAR_LANEPOSITION], s[VAR_ACCELERATION], *s[VAR_POSITION])
-                        for s in vals], dtype=float).reshape(n, 5).T.copy()
-        speed, pos, acc = num[0], num[1], num[2]
-        xy = num[3:5].T.copy()
-        lanes = [s[VAR_LANE_ID] for s in vals]
+        # one pass over the results (a C-level item getter per vehicle), then one contiguous
+        # array per column: the observer, the risk posterior and the shield read them as they are
+        if n:
+            cols = tuple(zip(*map(_PICK, vals), strict=True))
+            speed, pos, acc = (np.array(c, dtype=float) for c in cols[:3])
+            xy = np.array(cols[3], dtype=float).reshape(n, 2)
+            lanes, leads = list(cols[4]), cols[5]
+        else:
+            speed, pos, acc, xy = np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 2))
+            lanes, leads = [], ()
         tab = self.lanes
         lc = tab.codes(lanes)
         lane_index, lane_len = tab.index[lc], tab.length[lc]
         rows = ObstacleRows()
-        leader_rows([s[VAR_LEADER] for s in vals], min_gap, index, rows)
+        leader_rows(leads, min_gap, index, rows)
         ctrl = np.flatnonzero(controlled).tolist()
         heading = np.full(n, np.nan)
         route_index: dict[int, int] = {}
@@ -404,6 +425,7 @@ class World:
         scene.__dict__["_index"] = dict(index)
         scene.__dict__["_lane_codes"] = lc
         scene.__dict__["_lane_table"] = tab
+        scene.__dict__["_accel_bounds"] = bounds
         scene.context = label_contexts(n, speed, pairs, gaps, kinds, merge, entry, since_lc,
                                        controlled)
         self.scene = scene
