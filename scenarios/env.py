@@ -215,7 +215,9 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
                 i = index[agent]
                 accel[i], lc[i] = self.accel_levels_mps2[k // 3], k % 3 - 1
         if lc.any():
-            lanes = self.observer.lane_features(sc, np.arange(sc.n))[:, 0]
+            got = scene_lanes(sc)
+            lanes = (got[0].n_lanes[got[1]] if got is not None
+                     else self.observer.lane_features(sc, np.arange(sc.n))[:, 0])
             target = sc.lane_index + lc
             lc[(target < 0) | (target >= lanes)] = 0
         return accel, lc
