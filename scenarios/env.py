@@ -197,9 +197,11 @@ class ScenarioEnv(ParallelEnv[str, np.ndarray, Any]):
         at = np.array(rows, dtype=np.int64)
         if self.action_type == "continuous":
             vals = list(actions.values())
-            if all(np.shape(a) == (2,) for a in vals):
-                acts = np.asarray(vals, dtype=float)
-            else:
+            try:  # well formed: one (2,) action per agent, stacked in one call
+                acts: np.ndarray | None = np.asarray(vals, dtype=float)
+            except (ValueError, TypeError):
+                acts = None
+            if acts is None or acts.shape != (len(rows), 2):
                 acts = np.array([np.asarray(a, dtype=float).reshape(2) for a in vals],
                                 dtype=float).reshape(len(rows), 2)
             accel[at] = np.minimum(np.maximum(acts[:, 0], self.accel_min_mps2),
