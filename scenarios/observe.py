@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenarios.observe_kernel import fill_observations
+from scenarios.observe_kernel import fill_observations, first_bad_index
 from scenarios.sumo.lanes import scene_lanes
 from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.scene import Scene
@@ -95,6 +95,9 @@ class Observer:
         out = np.zeros((a, self.size), dtype=np.float64)
         if a == 0:
             return out.astype(np.float32)
+        f64, i64, n = np.float64, np.int64, sc.n
+        pairs, lat_pairs, conflicts = _rows(sc.pairs), _rows(sc.lat_pairs), _rows(sc.conflicts)
+        _check_scene(sc, ego, pairs, lat_pairs, conflicts)
         got = scene_lanes(sc)
         if got is not None:  # the world's lane table: columns by the lane codes
             codes = got[1][ego]
@@ -105,19 +108,48 @@ class Observer:
             n_lanes, lane_len, internal = lane[:, 0], lane[:, 1], lane[:, 2]
         h = sc.heading_deg[ego] if sc.heading_deg.size else np.full(a, np.nan)
         theta = np.deg2rad(np.where(np.isnan(h), 90.0, h))
-        f64, i64 = np.float64, np.int64
-        pairs = _rows(sc.pairs)
         fill_observations(
             out, ego, _c(sc.speed_mps, f64), _c(sc.accel_mps2, f64), _c(sc.length_m, f64),
-            _c(sc.lane_index, i64), _c(sc.lane_pos_m, f64), _c(sc.xy_m, f64).reshape(sc.n, 2),
+            _c(sc.lane_index, i64), _c(sc.lane_pos_m, f64), _c(sc.xy_m, f64).reshape(n, 2),
             _c(sc.controlled, np.bool_), _c(n_lanes, f64), _c(lane_len, f64),
             _c(internal, f64), pairs, _c(sc.gap_m, f64), _c(sc.pair_kind, np.int8),
-            _c(sc.overlap, np.bool_), _rows(sc.lat_pairs), _c(sc.lat_side, np.int8),
-            _c(sc.lat_role, np.int8), _c(sc.lat_gap_m, f64), _rows(sc.conflicts),
+            _c(sc.overlap, np.bool_), lat_pairs, _c(sc.lat_side, np.int8),
+            _c(sc.lat_role, np.int8), _c(sc.lat_gap_m, f64), conflicts,
             _c(sc.conflict_ego_dist_m, f64), _c(sc.conflict_foe_dist_m, f64),
             _c(sc.conflict_ego_yields, np.bool_), np.sin(theta), np.cos(theta), self.k,
             float(self.range_m), float(self.range_m))
         return out.astype(np.float32)
+
+
+_PER_VEHICLE = ("speed_mps", "accel_mps2", "length_m", "lane_index", "lane_pos_m", "xy_m",
+                "controlled")
+_PER_ROW = (("pairs", ("gap_m", "pair_kind")),
+            ("lat_pairs", ("lat_side", "lat_role", "lat_gap_m")),
+            ("conflicts", ("conflict_ego_dist_m", "conflict_foe_dist_m",
+                           "conflict_ego_yields")))
+
+
+def _check_scene(sc: Scene, ego: np.ndarray, pairs: np.ndarray, lat_pairs: np.ndarray,
+                 conflicts: np.ndarray) -> None:
+    """The compiled kernel reads without bounds checks: a scene whose arrays disagree in
+    length, or whose rows name a vehicle outside it, is refused here, naming the field."""
+    n = sc.n
+    for name in _PER_VEHICLE:
+        if len(getattr(sc, name)) != n:
+            raise ValueError(f"Scene.{name} has {len(getattr(sc, name))} rows for {n} vehicles")
+    if sc.heading_deg.size and len(sc.heading_deg) != n:
+        raise ValueError(f"Scene.heading_deg has {len(sc.heading_deg)} rows for {n} vehicles")
+    for (rel, cols), arr in zip(_PER_ROW, (pairs, lat_pairs, conflicts), strict=True):
+        for col in cols:
+            if len(getattr(sc, col)) != len(arr):
+                raise ValueError(f"Scene.{col} has {len(getattr(sc, col))} rows for "
+                                 f"{len(arr)} rows of Scene.{rel}")
+    which, row = first_bad_index(n, ego, pairs, lat_pairs, conflicts)
+    if which >= 0:
+        name = ("ego", "Scene.pairs", "Scene.lat_pairs", "Scene.conflicts")[which]
+        value = ego[row] if which == 0 else (pairs, lat_pairs, conflicts)[which - 1][row]
+        raise ValueError(f"{name}[{row}] = {np.asarray(value).tolist()} names a vehicle "
+                         f"outside the scene of {n}")
 
 
 def _c(x: np.ndarray, dtype: type) -> np.ndarray:

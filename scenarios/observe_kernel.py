@@ -46,6 +46,28 @@ def _better(v: float, best: float, have: bool) -> bool:
 
 
 @njit(cache=True)
+def first_bad_index(n: int, ego: np.ndarray, pairs: np.ndarray, lat_pairs: np.ndarray,
+                    conflicts: np.ndarray) -> tuple[int, int]:
+    """(which array, row) of the first vehicle index outside the scene, (-1, -1) if none:
+    0 ``ego``, 1 ``pairs`` (a negative leader is an obstacle), 2 ``lat_pairs``,
+    3 ``conflicts``. The kernel does not check bounds, so
+    :meth:`~scenarios.observe.Observer.observe` asks this first."""
+    for r in range(ego.shape[0]):
+        if not 0 <= ego[r] < n:
+            return 0, r
+    for m in range(pairs.shape[0]):
+        if not (0 <= pairs[m, 0] < n and pairs[m, 1] < n):
+            return 1, m
+    for m in range(lat_pairs.shape[0]):
+        if not (0 <= lat_pairs[m, 0] < n and 0 <= lat_pairs[m, 1] < n):
+            return 2, m
+    for m in range(conflicts.shape[0]):
+        if not 0 <= conflicts[m, 0] < n:
+            return 3, m
+    return -1, -1
+
+
+@njit(cache=True)
 def fill_observations(
     out: np.ndarray, ego: np.ndarray, speed: np.ndarray, accel: np.ndarray,
     length: np.ndarray, lane_index: np.ndarray, lane_pos: np.ndarray, xy: np.ndarray,

@@ -70,3 +70,32 @@ def test_kernel_equals_numpy_reference_on_real_scenes(sid: str) -> None:
             assert got.tobytes() == want.tobytes(), (w.time_s, np.argwhere(got != want)[:5])
             checked += len(ego)
     assert checked > 100
+
+
+def test_observe_refuses_inconsistent_scenes_naming_the_field() -> None:
+    from dataclasses import replace
+
+    from scenarios.registry import get_spec
+
+    net = load_netinfo(get_spec("highway-merge-v0").net_file)
+    obs = Observer(net)
+    rng = np.random.default_rng(5)
+    sc = _random_scene(rng, 8, sorted(net.lane_length)[:4])
+    while len(sc.pairs) == 0 or len(sc.lat_pairs) == 0:
+        sc = _random_scene(rng, 8, sorted(net.lane_length)[:4])
+    ego = np.arange(3)
+    obs.observe(sc, ego)  # consistent: fine
+    bad_pairs = sc.pairs.copy()
+    bad_pairs[-1, 1] = 8
+    with pytest.raises(ValueError, match=r"Scene.pairs\[\d+\] = \[\d+, 8\].*scene of 8"):
+        obs.observe(replace(sc, pairs=bad_pairs), ego)
+    bad_lat = sc.lat_pairs.copy()
+    bad_lat[0, 0] = -1
+    with pytest.raises(ValueError, match=r"Scene.lat_pairs\[0\]"):
+        obs.observe(replace(sc, lat_pairs=bad_lat), ego)
+    with pytest.raises(ValueError, match=r"ego\[1\] = 9"):
+        obs.observe(sc, np.array([0, 9]))
+    with pytest.raises(ValueError, match=r"Scene.gap_m has \d+ rows for \d+ rows of Scene.pairs"):
+        obs.observe(replace(sc, gap_m=sc.gap_m[:-1]), ego)
+    with pytest.raises(ValueError, match=r"Scene.speed_mps has 7 rows for 8 vehicles"):
+        obs.observe(replace(sc, speed_mps=sc.speed_mps[:7]), ego)
