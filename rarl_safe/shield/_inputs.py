@@ -15,7 +15,10 @@ def lane_vector(values: ArrayLike, n: int, ctrl: BoolArray, scene: Scene) -> NDA
     arr = np.asarray(values)
     if arr.shape != (n,):
         raise ValueError(f"lane_change must have shape ({n},) like the scene, got {arr.shape}")
-    bad = ctrl & ~np.isin(arr, (-1, 0, 1))
+    # numbers: three comparisons are np.isin's answer at a fraction of its cost
+    valid = ((arr == -1) | (arr == 0) | (arr == 1)) if arr.dtype.kind in "iufb" else np.isin(
+        arr, (-1, 0, 1))
+    bad = ctrl & ~valid
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(

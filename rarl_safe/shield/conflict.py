@@ -75,7 +75,7 @@ class ConflictRelations:
                 raise ValueError(
                     f"ConflictRelations.{name}[{k}] = {arr[k].tolist()} must be finite"
                 )
-        if prio.shape != (c,) or not np.isin(prio, (-1, 0, 1)).all():
+        if prio.shape != (c,) or np.count_nonzero((prio >= -1) & (prio <= 1)) != c:
             raise ValueError("ConflictRelations.priority must be (C,) values in {-1, 0, 1}")
         bad = exit_ < entry
         if bad.any():
@@ -85,6 +85,23 @@ class ConflictRelations:
         object.__setattr__(self, "entry_m", entry)
         object.__setattr__(self, "exit_m", exit_)
         object.__setattr__(self, "priority", prio)
+
+    @classmethod
+    def _trusted(
+        cls, pairs: NDArray[np.int64], entry_m: FloatArray, exit_m: FloatArray,
+        priority: NDArray[np.int64],
+    ) -> ConflictRelations:
+        """Relations from arrays the constructor would accept as they are (int64 (C, 2)
+        pairs, float64 (C, 2) entry and exit, int64 (C,) priority; values checked by
+        ``shield._valid.scene_arrays_ok``): the SUMO adapter's fast path; never for user
+        input."""
+        rel: ConflictRelations = object.__new__(cls)
+        fields = rel.__dict__
+        fields["pairs"] = pairs
+        fields["entry_m"] = entry_m
+        fields["exit_m"] = exit_m
+        fields["priority"] = priority
+        return rel
 
     @property
     def size(self) -> int:

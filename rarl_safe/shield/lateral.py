@@ -124,6 +124,31 @@ class LateralRelations:
         object.__setattr__(self, "continues", cont)
 
     @classmethod
+    def _trusted(
+        cls,
+        pairs: NDArray[np.int64],
+        side: NDArray[np.int64],
+        role: NDArray[np.int64],
+        gap_m: NDArray[np.float64],
+        allowed: NDArray[np.bool_],
+        obstacle_m: NDArray[np.float64],
+        continues: NDArray[np.bool_],
+    ) -> LateralRelations:
+        """Relations from arrays the constructor would accept as they are (its dtypes and
+        shapes, values checked by ``shield._valid.scene_arrays_ok``): the SUMO adapter's fast
+        path; never for user input."""
+        rel: LateralRelations = object.__new__(cls)
+        fields = rel.__dict__
+        fields["pairs"] = pairs
+        fields["side"] = side
+        fields["role"] = role
+        fields["gap_m"] = gap_m
+        fields["allowed"] = allowed
+        fields["obstacle_m"] = obstacle_m
+        fields["continues"] = continues
+        return rel
+
+    @classmethod
     def none(cls, n_vehicles: int) -> LateralRelations:
         """No neighbours and no lane change allowed (the default of a scene)."""
         return cls(np.zeros((0, 2), dtype=np.int64), [], [], [], np.zeros((n_vehicles, 2), bool))

@@ -170,6 +170,54 @@ class Scene:
         leader = self.pairs[:, 1]
         return np.where(leader >= 0, self.speed_mps[np.maximum(leader, 0)], 0.0)
 
+    @classmethod
+    def _trusted(
+        cls,
+        speed_mps: NDArray[np.float64],
+        controlled: NDArray[np.bool_],
+        pairs: NDArray[np.int64],
+        gap_m: NDArray[np.float64],
+        vehicle_ids: tuple[str, ...] | None,
+        lateral: LateralRelations,
+        conflicts: ConflictRelations,
+        comfort: NDArray[np.bool_],
+    ) -> Scene:
+        """A scene from arrays the constructor would accept as they are (float64 (N,) speeds,
+        bool (N,) mask, int64 (M, 2) pairs, float64 (M,) gaps, bool (M,) comfort, relations
+        of N vehicles), without checking them again: for scenes derived from a validated one
+        (:meth:`with_relations` inside ``Shield.filter``) and for the SUMO adapter's, whose
+        values one compiled pass has checked (``shield._valid``). Never for user input."""
+        scene: Scene = object.__new__(cls)
+        fields = scene.__dict__
+        fields["speed_mps"] = speed_mps
+        fields["controlled"] = controlled
+        fields["pairs"] = pairs
+        fields["gap_m"] = gap_m
+        fields["vehicle_ids"] = vehicle_ids
+        fields["lateral"] = lateral
+        fields["conflicts"] = conflicts
+        fields["comfort"] = comfort
+        return scene
+
+    def _with_trusted_relations(
+        self, pairs: NDArray[np.int64], gap_m: NDArray[np.float64],
+        comfort: NDArray[np.bool_] | None = None,
+    ) -> Scene:
+        """:meth:`with_relations` for relations the shield derived from this (validated)
+        scene itself: int64 (E, 2) pairs of its vehicles (leader -1: obstacle, never the
+        follower itself), finite gaps >= 0; the same scene, without the checks."""
+        extra_comfort = np.zeros(pairs.shape[0], dtype=bool) if comfort is None else comfort
+        return Scene._trusted(
+            self.speed_mps,
+            self.controlled,
+            np.concatenate([self.pairs, pairs.reshape(-1, 2)]),
+            np.concatenate([self.gap_m, gap_m.reshape(-1).astype(float, copy=False)]),
+            self.vehicle_ids,
+            self.lateral,
+            self.conflicts,
+            np.concatenate([self.comfort, extra_comfort.reshape(-1).astype(bool, copy=False)]),
+        )
+
     def with_relations(
         self, pairs: ArrayLike, gap_m: ArrayLike, comfort: ArrayLike | None = None
     ) -> Scene:

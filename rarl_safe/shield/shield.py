@@ -151,7 +151,8 @@ class Shield:
                 scene, _lane_vector(lane_change, n, ctrl, scene), clipped, risk_v, cfg
             )
             if lanes.extra_pairs.size:
-                scene = scene.with_relations(
+                # relations derived from the (validated) scene itself: no second check
+                scene = scene._with_trusted_relations(
                     lanes.extra_pairs, lanes.extra_gaps_m, lanes.extra_comfort
                 )
         conflict_stop = None
@@ -160,7 +161,7 @@ class Shield:
                 scene.conflicts, scene.speed_mps, ctrl, risk_v, cfg
             )
             if stop_rows.size:
-                scene = scene.with_relations(stop_rows, stop_gaps)
+                scene = scene._with_trusted_relations(stop_rows, stop_gaps)
         rowset = barrier.build_rows(scene, risk_v, a_lo, a_hi, barrier.joint_relations(scene), cfg)
         rows = rowset.rows
 

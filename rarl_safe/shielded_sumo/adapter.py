@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rarl_safe.shield import FIRST_COME, ConflictRelations, LateralRelations, Scene, ShieldConfig
+from rarl_safe.shield._valid import scene_arrays_ok
 from scenarios.sumo.junctions import AT_POINT_M
 from scenarios.sumo.lanes import LaneTable, scene_lanes
 from scenarios.sumo.scene import Scene as BridgeScene
@@ -86,15 +87,22 @@ class SceneAdapter:
         self._by_code: tuple[LaneTable, BoolArray] | None = None  # the same by lane code
 
     def __call__(self, scene: BridgeScene) -> Scene:
+        allowed = self.allowed(scene)
+        conflicts = _conflict_arrays(scene) if self.conflicts else None
+        comfort = self.comfort(scene)
+        fast = _fast_scene(scene, allowed, conflicts, comfort)
+        if fast is not None:
+            return fast
+        # a value the shield would refuse: the validating constructors name it
         return Scene(
             speed_mps=scene.speed_mps,
             controlled=scene.controlled,
             pairs=scene.pairs,
             gap_m=scene.gap_m,
             vehicle_ids=scene.ids,
-            lateral=self.lateral(scene),
-            conflicts=self.conflict_relations(scene) if self.conflicts else None,
-            comfort=self.comfort(scene),
+            lateral=_lateral(scene, allowed),
+            conflicts=None if conflicts is None else ConflictRelations(*conflicts),
+            comfort=comfort,
         )
 
     def comfort(self, scene: BridgeScene) -> BoolArray | None:
@@ -157,43 +165,122 @@ class SceneAdapter:
 
     def lateral(self, scene: BridgeScene) -> LateralRelations:
         """Target-lane leaders and followers, and the allowed lane changes."""
-        n = scene.n
-        ok = scene.lat_continues.shape == (n, 2) and scene.lat_obstacle_m.shape == (n, 2)
-        return LateralRelations(
-            scene.lat_pairs,
-            scene.lat_side,
-            scene.lat_role,
-            scene.lat_gap_m,
-            self.allowed(scene),
-            obstacle_m=scene.lat_obstacle_m if ok else None,
-            continues=scene.lat_continues if ok else None,
-        )
+        return _lateral(scene, self.allowed(scene))
 
     @staticmethod
     def conflict_relations(scene: BridgeScene) -> ConflictRelations:
         """The bridge's junction conflicts as zones with entry, exit and priority."""
-        pairs = np.asarray(scene.conflicts, dtype=np.int64).reshape(-1, 2)
-        if pairs.shape[0] == 0:
-            return ConflictRelations(pairs, np.zeros((0, 2)), np.zeros((0, 2)), [])
-        dist = np.stack([scene.conflict_ego_dist_m, scene.conflict_foe_dist_m], axis=1)
-        entry = dist - AT_POINT_M
-        exit_ = dist + scene.length_m[pairs] + AT_POINT_M
-        yields = np.asarray(scene.conflict_ego_yields, dtype=bool)
-        priority = np.where(yields, 1, 0)
-        # Two controlled vehicles appear twice, (a, b) and (b, a), each with the bridge's
-        # decision for its ego. Where the two agree (exactly one yields) that is the priority;
-        # where they do not (neither yields, or both) the shield assigns first come, first
-        # served: two opposite priorities would stop both (a deadlock inside the junction).
-        n = max(scene.n, 1)
-        key = pairs[:, 0] * n + pairs[:, 1]
-        rkey = pairs[:, 1] * n + pairs[:, 0]
-        order = np.argsort(key, kind="stable")
-        at = np.minimum(np.searchsorted(key[order], rkey), key.size - 1)
-        has_rev = key[order][at] == rkey
-        agree = yields != yields[order[at]]
-        priority = np.where(has_rev & ~agree, FIRST_COME, priority)
-        keep = ~has_rev | (pairs[:, 0] < pairs[:, 1])
-        return ConflictRelations(pairs[keep], entry[keep], exit_[keep], priority[keep])
+        return ConflictRelations(*_conflict_arrays(scene))
+
+
+ConflictArrays = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64],
+                       NDArray[np.int64]]
+_NO_CONFLICT_PAIRS = np.zeros((0, 2), dtype=np.int64)
+_NO_CONFLICT_ZONES = np.zeros((0, 2))
+_NO_PRIORITY = np.zeros(0, dtype=np.int64)
+
+
+def _lateral(scene: BridgeScene, allowed: BoolArray) -> LateralRelations:
+    """:meth:`SceneAdapter.lateral` with the allowed changes already computed (validated)."""
+    n = scene.n
+    ok = scene.lat_continues.shape == (n, 2) and scene.lat_obstacle_m.shape == (n, 2)
+    return LateralRelations(
+        scene.lat_pairs,
+        scene.lat_side,
+        scene.lat_role,
+        scene.lat_gap_m,
+        allowed,
+        obstacle_m=scene.lat_obstacle_m if ok else None,
+        continues=scene.lat_continues if ok else None,
+    )
+
+
+def _conflict_arrays(scene: BridgeScene) -> ConflictArrays:
+    """(pairs, entry, exit, priority) of the bridge's junction conflicts (module docstring)."""
+    pairs = np.asarray(scene.conflicts, dtype=np.int64).reshape(-1, 2)
+    if pairs.shape[0] == 0:
+        return _NO_CONFLICT_PAIRS, _NO_CONFLICT_ZONES, _NO_CONFLICT_ZONES, _NO_PRIORITY
+    dist = np.stack([scene.conflict_ego_dist_m, scene.conflict_foe_dist_m], axis=1)
+    entry = dist - AT_POINT_M
+    exit_ = dist + scene.length_m[pairs] + AT_POINT_M
+    yields = np.asarray(scene.conflict_ego_yields, dtype=bool)
+    priority = np.where(yields, 1, 0)
+    # Two controlled vehicles appear twice, (a, b) and (b, a), each with the bridge's
+    # decision for its ego. Where the two agree (exactly one yields) that is the priority;
+    # where they do not (neither yields, or both) the shield assigns first come, first
+    # served: two opposite priorities would stop both (a deadlock inside the junction).
+    n = max(scene.n, 1)
+    key = pairs[:, 0] * n + pairs[:, 1]
+    rkey = pairs[:, 1] * n + pairs[:, 0]
+    order = np.argsort(key, kind="stable")
+    at = np.minimum(np.searchsorted(key[order], rkey), key.size - 1)
+    has_rev = key[order][at] == rkey
+    agree = yields != yields[order[at]]
+    priority = np.where(has_rev & ~agree, FIRST_COME, priority)
+    keep = ~has_rev | (pairs[:, 0] < pairs[:, 1])
+    return pairs[keep], entry[keep], exit_[keep], priority[keep].astype(np.int64, copy=False)
+
+
+_F8, _I8, _BOOL = np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)
+
+
+def _fast_scene(scene: BridgeScene, allowed: BoolArray, conflicts: ConflictArrays | None,
+                comfort: BoolArray | None) -> Scene | None:
+    """The shield scene of ``scene`` built without the constructors' per-field checks, equal
+    to the validated one field by field (dtypes included); None when a shape, a dtype or a
+    value is not what the constructors accept as is (one compiled pass checks the values):
+    the caller then builds it through them, which names the problem."""
+    n = scene.n
+    ids = scene.ids
+    speed = scene.speed_mps
+    ctrl = scene.controlled
+    pairs = scene.pairs
+    gap = scene.gap_m
+    lat_pairs = scene.lat_pairs
+    lat_gap = scene.lat_gap_m
+    if (speed.dtype != _F8 or speed.shape != (n,) or ctrl.dtype != _BOOL or ctrl.shape != (n,)
+            or len(ids) != n):
+        return None
+    if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.dtype.kind not in "iu":
+        return None
+    m = pairs.shape[0]
+    if gap.shape != (m,) or gap.dtype != _F8 or (comfort is not None and comfort.shape != (m,)):
+        return None
+    if lat_pairs.ndim != 2 or lat_pairs.shape[1] != 2 or lat_pairs.dtype.kind not in "iu":
+        return None
+    k = lat_pairs.shape[0]
+    side = scene.lat_side
+    role = scene.lat_role
+    if (side.shape != (k,) or role.shape != (k,) or lat_gap.shape != (k,)
+            or side.dtype.kind not in "iu" or role.dtype.kind not in "iu"
+            or lat_gap.dtype != _F8 or allowed.shape != (n, 2)):
+        return None
+    obstacle = scene.lat_obstacle_m
+    continues = scene.lat_continues
+    if obstacle.shape == (n, 2) and continues.shape == (n, 2):
+        if obstacle.dtype != _F8 or continues.dtype != _BOOL:
+            return None
+        obstacle_arr, continues_arr = obstacle, continues
+    else:
+        obstacle_arr, continues_arr = np.full((n, 2), np.inf), np.ones((n, 2), dtype=bool)
+    c_pairs, entry, exit_, priority = (
+        (_NO_CONFLICT_PAIRS, _NO_CONFLICT_ZONES, _NO_CONFLICT_ZONES, _NO_PRIORITY)
+        if conflicts is None else conflicts)
+    # the constructors' conversions (copies where they copy), then one check of the values
+    pairs64 = pairs.astype(_I8)
+    lat64 = lat_pairs.astype(_I8, copy=False)
+    side64 = side.astype(_I8, copy=False)
+    role64 = role.astype(_I8, copy=False)
+    speed_c = np.array(speed, dtype=_F8)
+    gap_c = np.array(gap, dtype=_F8)
+    if not scene_arrays_ok(speed_c, pairs64, gap_c, lat64, side64, role64, lat_gap,
+                           obstacle_arr, c_pairs, entry, exit_, priority):
+        return None
+    lateral = LateralRelations._trusted(lat64, side64, role64, lat_gap, allowed, obstacle_arr,
+                                        continues_arr)
+    conflict_rel = ConflictRelations._trusted(c_pairs, entry, exit_, priority)
+    return Scene._trusted(speed_c, ctrl, pairs64, gap_c, tuple(str(v) for v in ids), lateral,
+                          conflict_rel, np.zeros(m, dtype=bool) if comfort is None else comfort)
 
 
 def to_shield_scene(
