@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rarl_safe.shield._conflict_kernel import pairwise_stops
 from rarl_safe.shield.config import ShieldConfig
 
 FloatArray = NDArray[np.float64]
@@ -126,48 +127,24 @@ def yield_obstacles(
     cfg: ShieldConfig,
 ) -> tuple[NDArray[np.bool_], NDArray[np.int64], FloatArray]:
     """(C, 2) which controlled vehicle of each relation must stop before the zone, and the
-    obstacle rows ``(vehicle, -1)`` with their gaps to append to the scene."""
+    obstacle rows ``(vehicle, -1)`` with their gaps to append to the scene.
+
+    The pairwise rule of the module docstring runs compiled (``shield._conflict_kernel``,
+    the numpy version's operations: tests/shield/reference_conflicts.py)."""
     if conflicts.size == 0:
         return np.zeros((0, 2), bool), np.zeros((0, 2), np.int64), np.zeros(0)
-    v = speed_mps[conflicts.pairs]  # (C, 2)
-    entry, exit_ = conflicts.entry_m, conflicts.exit_m
+    pairs, entry = conflicts.pairs, conflicts.entry_m
     # discrete braking travels up to B dt^2/8 further than v^2/(2B) (found by rarl-safe verify)
-    stop_m = v * v / (2.0 * cfg.brake_mps2) + cfg.brake_mps2 * cfg.dt_s**2 / 8.0
-    committed = (entry <= 0.0) | (entry < stop_m)
-    reach = _time_to_cover(entry, v, cfg.conflict_other_accel_mps2)  # earliest arrival
-    clear = _time_to_cover(exit_, v, 0.0)  # at the current speed
-    margin = cfg.risk.conflict_margin(risk[conflicts.pairs])
-    ctrl = controlled[conflicts.pairs]
-    prio = conflicts.priority.copy()
-    fcfs = prio == FIRST_COME
-    first_a = (reach[:, 0] < reach[:, 1]) | (
-        (reach[:, 0] == reach[:, 1]) & (conflicts.pairs[:, 0] < conflicts.pairs[:, 1]))
-    prio[fcfs] = np.where(first_a[fcfs], 0, 1)
-    clears_first = np.stack(
-        [clear[:, 0] + margin[:, 0] <= reach[:, 1], clear[:, 1] + margin[:, 1] <= reach[:, 0]], 1
-    )
-    goes = np.zeros_like(committed)
-    for side in (0, 1):
-        other = 1 - side
-        goes[:, side] = (
-            committed[:, side] | clears_first[:, side] | ((prio == side) & ~committed[:, other])
-        )
-    # Never both within the margin: the vehicle without priority yields unless it is
-    # committed, and then the one with priority yields (unless it is committed too).
-    clash = goes[:, 0] & goes[:, 1] & ~clears_first[:, 0] & ~clears_first[:, 1]
-    for side in (0, 1):
-        without = clash & (prio != side) & ~committed[:, side]
-        goes[without, side] = False
-    clash &= goes[:, 0] & goes[:, 1]
-    for side in (0, 1):
-        goes[clash & ~committed[:, side], side] = False
-    stops = release_cycles(conflicts.pairs, ctrl & ~goes, ctrl, committed, entry)
-    rows, gaps = [], []
-    for side in (0, 1):
-        stop = stops[:, side]
-        rows.append(np.stack([conflicts.pairs[stop, side], np.full(int(stop.sum()), -1)], 1))
-        gaps.append(np.maximum(entry[stop, side], 0.0))
-    return stops, np.concatenate(rows).astype(np.int64), np.concatenate(gaps)
+    stops, committed = pairwise_stops(
+        pairs, entry, conflicts.exit_m, conflicts.priority, speed_mps, controlled,
+        cfg.risk.conflict_margin(risk[pairs]), 2.0 * cfg.brake_mps2,
+        cfg.brake_mps2 * cfg.dt_s**2 / 8.0, float(cfg.conflict_other_accel_mps2))
+    stops = release_cycles(pairs, stops, controlled[pairs], committed, entry)
+    side, rel = np.nonzero(stops.T)  # side 0's rows first, each side in relation order
+    rows = np.empty((rel.size, 2), dtype=np.int64)
+    rows[:, 0] = pairs[rel, side]
+    rows[:, 1] = -1
+    return stops, rows, np.maximum(entry[rel, side], 0.0)
 
 
 def release_cycles(pairs: NDArray[np.int64], stops: NDArray[np.bool_],
@@ -183,8 +160,9 @@ def release_cycles(pairs: NDArray[np.int64], stops: NDArray[np.bool_],
     stop for it instead."""
     if stops.size == 0 or not stops.any():
         return stops
-    held_v = np.unique(pairs[stops])
-    waits = stops & controlled[:, ::-1] & ~committed[:, ::-1] & np.isin(pairs[:, ::-1], held_v)
+    held = np.zeros(int(pairs.max()) + 1, dtype=bool)  # vehicles stopping somewhere
+    held[pairs[stops]] = True
+    waits = stops & controlled[:, ::-1] & ~committed[:, ::-1] & held[pairs[:, ::-1]]
     if not waits.any():
         return stops
     verts = np.unique(pairs[waits | waits[:, ::-1]])  # sorted: searchsorted maps ids
