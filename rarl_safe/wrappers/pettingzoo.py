@@ -207,9 +207,11 @@ class ShieldedParallelEnv(ParallelEnv[str, np.ndarray, Any]):
         env = self.env
         vals = list(actions.values())
         if env.action_type == "continuous":
-            arr = np.asarray(vals, dtype=float) if all(
-                np.shape(v) == (2,) for v in vals) else None
-            if arr is not None and np.isfinite(arr).all():
+            try:  # stacks into (agents, 2) exactly when every action has shape (2,)
+                arr: np.ndarray | None = np.asarray(vals, dtype=float)
+            except (TypeError, ValueError):  # ragged or not numbers: agent by agent
+                arr = None
+            if arr is not None and arr.shape == (len(vals), 2) and np.isfinite(arr).all():
                 a = np.minimum(np.maximum(arr[:, 0], env.accel_min_mps2), env.accel_max_mps2)
                 thr = LANE_CHANGE_THRESHOLD
                 side = np.where(arr[:, 1] > thr, 1, np.where(arr[:, 1] < -thr, -1, 0))
