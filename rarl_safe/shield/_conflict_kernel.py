@@ -16,15 +16,17 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from rarl_safe.shield._np_ops import np_max
+
 
 @njit(cache=True, inline="always")
 def _cover(dist_m: float, speed: float, accel: float) -> float:  # pragma: no cover - compiled
     """``conflict._time_to_cover`` of one element."""
-    dist = dist_m if dist_m >= 0.0 else 0.0
+    dist = np_max(dist_m, 0.0)
     if accel <= 0.0:
         if dist == 0.0:
             return 0.0
-        return dist / (speed if speed >= 1e-9 else 1e-9)
+        return dist / np_max(speed, 1e-9)
     return (math.sqrt(speed * speed + 2.0 * accel * dist) - speed) / accel
 
 

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from rarl_safe.shield._np_ops import np_max, np_min
+
 ADMITTED, ROAD, LEADER, FOLLOWER, CONFLICT, ROUTE, OBSTACLE = 1, 2, 3, 4, 5, 6, 7
 
 
@@ -33,16 +35,6 @@ def _nearest(pairs: Any, side: Any, role: Any, gap: Any, ego: int, s: int,
     if best < 0:
         return -1, np.inf
     return pairs[best, 1], gap[best]
-
-
-@njit(cache=True, inline="always")
-def _fmin(a: float, b: float) -> float:  # pragma: no cover - compiled
-    """numpy's ``minimum(a, b)``: NaN if either is."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a <= b else b
 
 
 @njit(cache=True)
@@ -113,8 +105,8 @@ def lanes_kernel(egos: Any, proposal: Any, accel: Any, speed: Any, controlled: A
             for k in range(steps + 1):
                 v = v_ego[k]
                 brake = v * v / two_brake - u * u / two_leader_brake
-                need = d0_i + tau_i * v + (brake if (brake != brake or brake >= 0.0) else 0.0)
-                low = _fmin(low, lead_gap + u * t[k] - x_ego[k] - need)
+                need = d0_i + tau_i * v + np_max(brake, 0.0)
+                low = np_min(low, lead_gap + u * t[k] - x_ego[k] - need)
             if low < 0.0:
                 reason[i], margin[i], blocker[i] = LEADER, low, lead
                 continue
@@ -125,8 +117,8 @@ def lanes_kernel(egos: Any, proposal: Any, accel: Any, speed: Any, controlled: A
             for k in range(steps + 1):
                 v = v_ego[k]
                 brake = v * v / two_brake - 0.0 * 0.0 / two_leader_brake
-                need = d0_i + tau_i * v + (brake if (brake != brake or brake >= 0.0) else 0.0)
-                low = _fmin(low, obstacle_gap - x_ego[k] - need)
+                need = d0_i + tau_i * v + np_max(brake, 0.0)
+                low = np_min(low, obstacle_gap - x_ego[k] - need)
             if low < 0.0:
                 reason[i], margin[i] = OBSTACLE, low
                 continue
@@ -137,16 +129,16 @@ def lanes_kernel(egos: Any, proposal: Any, accel: Any, speed: Any, controlled: A
             if controlled[foll]:
                 brake = v_f * v_f / two_brake - speed[i] * speed[i] / two_leader_brake
                 own = foll_gap - (d0[foll] + tau[foll] * v_f
-                                  + (brake if (brake != brake or brake >= 0.0) else 0.0))
+                                  + np_max(brake, 0.0))
             low = np.inf
             for k in range(steps + 1):
                 v = v_ego[k]
                 brake = v_f * v_f / two_comfort - v * v / two_comfort
-                need = d0_i + tau_i * v_f + (brake if (brake != brake or brake >= 0.0) else 0.0)
+                need = d0_i + tau_i * v_f + np_max(brake, 0.0)
                 slack = foll_gap + x_ego[k] - v_f * t[k] - need
                 if controlled[foll]:
-                    slack = _fmin(slack, own)
-                low = _fmin(low, slack)
+                    slack = np_min(slack, own)
+                low = np_min(low, slack)
             if low < 0.0:
                 reason[i], margin[i], blocker[i] = FOLLOWER, low, foll
                 continue

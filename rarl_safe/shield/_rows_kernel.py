@@ -5,8 +5,8 @@ arithmetic; this kernel does one pass over the relations. It performs the numpy 
 floating-point operations in the same order, operand by operand (no fused multiply-add, no
 reassociation: numba's default, not ``fastmath``), so the rows are the same bit for bit
 (``tests/shield/reference_rows.py`` keeps the numpy version; ``tests/shield/test_rows_kernel.py``
-compares them). numpy's ``minimum(a, b)`` is ``a if a <= b else b`` for numbers that are not
-NaN, and is written so here (the same on ties, whatever the sign of a zero).
+compares them). numpy's ``maximum`` / ``minimum`` are ``shield._np_ops``'s (NaN and ties,
+zeros' signs included, as numpy resolves them).
 
 The risk schedule (``d0``, ``tau``, ``gamma`` per vehicle) is evaluated by the caller with
 numpy, element by element as before, and read here per relation.
@@ -19,10 +19,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True, inline="always")
-def _min(a: float, b: float) -> float:  # pragma: no cover - compiled
-    return b if a > b else a
+from rarl_safe.shield._np_ops import np_max, np_min
 
 
 @njit(cache=True)
@@ -65,7 +62,7 @@ def rows_kernel(pairs: Any, speed: Any, gap: Any, controlled: Any, joint: Any, a
         tau_v = tau_all[f] * v
         lead_term = u * u / bl2
         brake = v * v / bf2 - lead_term
-        h_out[a] = gap[k] - d0_all[f] - tau_v - (brake if brake >= 0.0 else 0.0)
+        h_out[a] = gap[k] - d0_all[f] - tau_v - np_max(brake, 0.0)
         active[a] = k
         a += 1
     i_single = 0
@@ -98,13 +95,13 @@ def rows_kernel(pairs: Any, speed: Any, gap: Any, controlled: Any, joint: Any, a
             rhs_a = target
             rhs_b = target
             if unsafe:
-                rhs_a = _min(0.0, ca - alpha_a * lo_f)
-                rhs_b = _min(0.0, cb - alpha_b * lo_f)
+                rhs_a = np_min(0.0, ca - alpha_a * lo_f)
+                rhs_b = np_min(0.0, cb - alpha_b * lo_f)
             pair[i_single] = k
             follower[i_single] = f
             leader[i_single] = -1
             kappa[i_single] = 0.0
-            bound[i_single] = _min((ca - rhs_a) / alpha_a, (cb - rhs_b) / alpha_b)
+            bound[i_single] = np_min((ca - rhs_a) / alpha_a, (cb - rhs_b) / alpha_b)
             i_single += 1
         else:
             lo_l = a_lo[lead]
@@ -115,8 +112,8 @@ def rows_kernel(pairs: Any, speed: Any, gap: Any, controlled: Any, joint: Any, a
             rhs_aj = target
             rhs_bj = target
             if unsafe:
-                rhs_aj = _min(0.0, ca_j - alpha_a * lo_f + beta_a * lo_l)
-                rhs_bj = _min(0.0, cb_j - alpha_b * lo_f + half_dt2 * lo_l)
+                rhs_aj = np_min(0.0, ca_j - alpha_a * lo_f + beta_a * lo_l)
+                rhs_bj = np_min(0.0, cb_j - alpha_b * lo_f + half_dt2 * lo_l)
             i2 = i_joint + n_joint
             pair[i_joint] = k
             pair[i2] = k
