@@ -174,6 +174,8 @@ def release_cycles(pairs: NDArray[np.int64], stops: NDArray[np.bool_],
     for _ in range(max(1, int(np.ceil(np.log2(n))))):  # transitive closure by squaring
         reach |= (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
     same = reach & reach.T  # mutually reachable: the same cycle
+    if np.count_nonzero(same) == n:  # waits, but none closes a cycle: nothing to release
+        return stops.copy()
     key = np.full(n, np.inf)  # smallest entry distance over the vehicle's relations
     for s_ in (0, 1):
         m = np.isin(pairs[:, s_], verts)
