@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from rarl_safe.learners.base import ActOutput, AgentBatch, EnvSpec
 from rarl_safe.learners.common.gae import gae
@@ -82,30 +83,51 @@ class BiAC(OnPolicyBase):
             return ActOutput(self.from_norm_action(a_n), {"lead_in": lead_in})
         head = int(order[0])
         out = self.leader_actor.net(obs[head])
-        a_n[head] = self._draw(out, self.leader_actor, deterministic)
+        a_n[head] = self._draw(out, self.leader_actor.log_std.exp() if self.continuous
+                               else None, deterministic)
         # followers: the observation part of the first layer for every row in one product,
         # then per agent only its leader-action part and the remaining layers (the chain is
-        # sequential by definition)
+        # sequential by definition), as the modules' own functions (Linear: F.linear, Tanh:
+        # torch.tanh; the same values as calling the modules, without their dispatch)
         first, rest = self.actor.net.trunk[0], self.actor.net.trunk[1:]
-        assert isinstance(first, torch.nn.Linear) and self.actor.net.head is not None
+        head_layer = self.actor.net.head
+        assert isinstance(first, torch.nn.Linear) and isinstance(head_layer, torch.nn.Linear)
+        layers = [(m.weight, m.bias) if isinstance(m, torch.nn.Linear) else None
+                  for m in rest]
         d_obs = self.env_spec.obs_dim
         base = obs @ first.weight[:, :d_obs].T + first.bias
         w_lead = first.weight[:, d_obs:]
+        std = self.actor.log_std.exp() if self.continuous else None
+        lead_t = torch.from_numpy(lead_in)
         prev = head
         for r in order[1:].tolist():
-            lead_in[r] = self.encode(a_n[prev])
-            h = rest(base[r] + w_lead @ torch.from_numpy(lead_in[r]))
-            a_n[r] = self._draw(self.actor.net.head(h), self.actor, deterministic)
+            self.encode_into(lead_in[r], a_n[prev])
+            h = base[r] + w_lead @ lead_t[r]
+            for wb in layers:
+                h = torch.tanh(h) if wb is None else F.linear(h, wb[0], wb[1])
+            a_n[r] = self._draw(F.linear(h, head_layer.weight, head_layer.bias), std,
+                                deterministic)
             prev = r
         return ActOutput(self.from_norm_action(a_n), {"lead_in": lead_in})
 
-    def _draw(self, out: torch.Tensor, pi: Any, deterministic: bool) -> np.ndarray:
-        """An action from the head's output (Gaussian mean or categorical logits)."""
+    def encode_into(self, row: np.ndarray, a_n: np.ndarray) -> None:
+        """:meth:`encode` written into ``row`` (zeros before), without temporaries."""
+        if self.continuous:
+            row[:-1] = a_n
+        else:
+            row[int(a_n)] = 1.0
+        row[-1] = 1.0
+
+    def _draw(self, out: torch.Tensor, std: torch.Tensor | None,
+              deterministic: bool) -> np.ndarray:
+        """An action from the head's output (Gaussian mean with the actor's ``std``, or
+        categorical logits)."""
         if self.continuous:
             if deterministic:
                 return out.numpy()
             noise = torch.randn(out.shape, generator=self.gen)
-            return (out + pi.log_std.exp() * noise).numpy()
+            assert std is not None
+            return (out + std * noise).numpy()
         if deterministic:
             return np.asarray(int(out.argmax()))
         return np.asarray(int(torch.multinomial(torch.softmax(out, -1), 1, generator=self.gen)))

@@ -66,10 +66,12 @@ def scenario_env(env: Any) -> Any:
 
 def centralised(obs: np.ndarray) -> np.ndarray:
     """``[own obs, mean obs of the rows]`` per row (permutation invariant, any agent count)."""
-    if len(obs) == 0:
-        return np.zeros((0, 2 * obs.shape[1]), dtype=np.float32)
-    mean = obs.mean(axis=0, keepdims=True)
-    return np.concatenate([obs, np.repeat(mean, len(obs), axis=0)], axis=1).astype(np.float32)
+    n, d = obs.shape
+    out = np.empty((n, 2 * d), dtype=np.float32)
+    if n:
+        out[:, :d] = obs
+        out[:, d:] = obs.mean(axis=0)
+    return out
 
 
 @dataclass
@@ -94,7 +96,11 @@ class EpisodeLog:
 
 class Collector:
     """One environment, stepped one step at a time; episodes chain with seeds drawn from
-    ``rng``. ``key_base`` separates the agent keys of parallel workers."""
+    ``rng``. ``key_base`` separates the agent keys of parallel workers.
+
+    Hot path: the per-agent dicts of the PettingZoo API are read once per step into arrays;
+    the odometer is an array indexed by the agent's key and the episode log keeps each
+    step's arrays, summed per agent only when :attr:`log` is read (the episode's end)."""
 
     def __init__(self, env: Any, rng: np.random.Generator, *, learn_from: str,
                  cost_limit: float, key_base: int = 0) -> None:
@@ -106,15 +112,51 @@ class Collector:
         self.obs: dict[str, np.ndarray] = {}
         self.infos: dict[str, dict[str, Any]] = {}
         self.keys: dict[str, int] = {}
-        self.odometer_m: dict[str, float] = {}
-        self.log = EpisodeLog()
         self.running = False
         self._next_key = 0
+        self._new_episode_log()
+
+    def _new_episode_log(self) -> None:
+        self._odo_base = self.key_base + self._next_key  # the episode's first key
+        self._odo = np.zeros(64)  # distance driven [m] per key - _odo_base
+        self._log_steps: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._log_n = 0
+        self._log_cache: EpisodeLog | None = EpisodeLog()
+
+    @property
+    def log(self) -> EpisodeLog:
+        """Per-agent sums of the episode so far (agents in order of first appearance, each
+        sum accumulated step by step in float64, as one ``+=`` per step would)."""
+        if self._log_cache is None:
+            log = EpisodeLog(steps=self._log_n)
+            if self._log_steps:
+                keys = np.concatenate([k for k, _, _ in self._log_steps])
+                uniq, first, where = np.unique(keys, return_index=True, return_inverse=True)
+                order = np.argsort(first, kind="stable")
+                rank = np.empty_like(order)
+                rank[order] = np.arange(len(order))
+                slot = rank[where]
+                sums = np.zeros((2, len(uniq)))
+                np.add.at(sums[0], slot, np.concatenate([r for _, r, _ in self._log_steps]))
+                np.add.at(sums[1], slot, np.concatenate([c for _, _, c in self._log_steps]))
+                names = {k: a for a, k in self.keys.items()}
+                agents = [names.get(int(k), str(int(k))) for k in uniq[order]]
+                log.returns = dict(zip(agents, sums[0].tolist(), strict=True))
+                log.costs = dict(zip(agents, sums[1].tolist(), strict=True))
+            self._log_cache = log
+        return self._log_cache
+
+    @log.setter
+    def log(self, value: EpisodeLog) -> None:
+        if value.returns or value.costs or value.steps:
+            raise ValueError("Collector.log can only be reset to an empty EpisodeLog")
+        self._new_episode_log()
 
     def reset(self) -> None:
         seed = int(self.rng.integers(0, 2**31 - 1))
         self.obs, self.infos = self.env.reset(seed=seed)
-        self.keys, self.odometer_m, self.log = {}, {}, EpisodeLog()
+        self.keys = {}
+        self._new_episode_log()
         self.running = bool(self.env.agents)
         self.episode += 1
 
@@ -125,14 +167,34 @@ class Collector:
             self._next_key += 1
         return k
 
+    def _odo_rows(self, keys: np.ndarray) -> np.ndarray:
+        """Rows of the odometer array for ``keys`` (grown to fit)."""
+        rows = keys - self._odo_base
+        need = int(rows.max()) + 1 if len(rows) else 0
+        if need > len(self._odo):
+            self._odo = np.concatenate([self._odo, np.zeros(max(need, 2 * len(self._odo))
+                                                            - len(self._odo))])
+        return rows
+
     def batch(self) -> tuple[list[str], AgentBatch]:
-        agents = [a for a in self.env.agents if a in self.obs]
-        obs = np.stack([self.obs[a] for a in agents]).astype(np.float32) if agents else (
+        agents, batch, _ = self._batch()
+        return agents, batch
+
+    def _batch(self) -> tuple[list[str], AgentBatch, np.ndarray]:
+        """The live agents, their batch and the context labels of their observations."""
+        obs_d = self.obs
+        agents = [a for a in self.env.agents if a in obs_d]
+        obs = np.stack([obs_d[a] for a in agents]).astype(np.float32) if agents else (
             np.zeros((0, self.spec.obs_dim), dtype=np.float32))
-        risk = np.array([float(self.infos.get(a, {}).get("risk", 0.0)) for a in agents])
-        keys = np.array([self._key(a) for a in agents], dtype=np.int64)
-        order = np.array([self.odometer_m.get(a, 0.0) for a in agents])
-        return agents, AgentBatch(obs, centralised(obs), risk, keys, order, ids=tuple(agents))
+        infos = self.infos
+        info = [infos.get(a, _NO_INFO) for a in agents]
+        risk = np.array([float(i.get("risk", 0.0)) for i in info], dtype=np.float64)
+        context = np.array([int(i.get("context", -1)) for i in info], dtype=np.int64)
+        key = self._key
+        keys = np.array([key(a) for a in agents], dtype=np.int64)
+        order = self._odo[self._odo_rows(keys)]
+        return agents, AgentBatch(obs, centralised(obs), risk, keys, order,
+                                  ids=tuple(agents)), context
 
     def step(self, act: ActFn, env_steps: int) -> tuple[Transition | None, dict[str, Any] | None]:
         """One env step (resetting first if no episode runs). Returns the transition and,
@@ -141,21 +203,19 @@ class Collector:
             self.reset()
             if not self.running:
                 return None, self._end()
-        agents, batch = self.batch()
+        agents, batch, context = self._batch()
         out = act(batch)
         proposed = out.actions
-        acts = {a: proposed[r] for r, a in enumerate(agents)}
-        context = np.array([int(self.infos.get(a, {}).get("context", -1)) for a in agents],
-                           dtype=np.int64)
+        acts = dict(zip(agents, proposed, strict=True))
         obs, rew, term, trunc, infos = self.env.step(acts)
         tr = self._transition(agents, batch, out, obs, rew, term, trunc, infos, context,
                               env_steps)
-        dt = self.spec.dt_s
-        speed = batch.obs[:, 0].tolist() if len(agents) else []
-        for a, v, c in zip(agents, speed, tr.costs.tolist(), strict=True):
-            self.odometer_m[a] = self.odometer_m.get(a, 0.0) + max(v, 0.0) * dt
-            self.log.add(a, float(rew.get(a, 0.0)), c)
-        self.log.steps += 1
+        if agents:
+            speed = np.maximum(batch.obs[:, 0].astype(np.float64), 0.0)
+            self._odo[self._odo_rows(batch.keys)] += speed * self.spec.dt_s
+            self._log_steps.append((batch.keys, tr.rewards, tr.costs))
+        self._log_n += 1
+        self._log_cache = None
         live = set(self.env.agents)
         self.obs = {a: o for a, o in {**self.obs, **obs}.items() if a in live}
         self.infos = infos
@@ -174,24 +234,36 @@ class Collector:
                     trunc: dict[str, bool], infos: dict[str, dict[str, Any]],
                     context: np.ndarray, env_steps: int) -> Transition:
         n = len(agents)
-        info = [infos.get(a, {}) for a in agents]
-        executed = np.array([np.asarray(i.get("executed_action", out.actions[r]))
-                             for r, i in enumerate(info)]).reshape(out.actions.shape)
-        actions = executed if self.learn_from == "executed" else out.actions
-        next_obs = np.stack([obs.get(a, self.obs[a]) for a in agents]).astype(np.float32)
+        info = [infos.get(a, _NO_INFO) for a in agents]
+        if self.learn_from == "executed":
+            executed = np.array([np.asarray(i.get("executed_action", out.actions[r]))
+                                 for r, i in enumerate(info)]).reshape(out.actions.shape)
+            actions = executed.astype(out.actions.dtype)
+        else:
+            actions = out.actions.copy()
+        prev = self.obs
+        next_obs = np.stack([obs[a] if a in obs else prev[a] for a in agents]).astype(
+            np.float32) if n else np.zeros((0, self.spec.obs_dim), dtype=np.float32)
         terms = np.zeros((n, N_TERMS))
         for r, i in enumerate(info):
-            if "reward_terms" in i:
-                terms[r] = list(i["reward_terms"].values())[:N_TERMS]
+            rt = i.get("reward_terms")
+            if rt is not None:
+                terms[r] = list(rt.values())[:N_TERMS]
+        # cost, barrier, intervention flag and risk of every row in one conversion
+        scalars = np.array([(i.get("cost", 0.0), i.get("barrier_m", np.nan),
+                             i.get("shield_intervened", False), i.get("risk", 0.0))
+                            for i in info], dtype=np.float64).reshape(n, 4)
         return Transition(
-            batch=batch, actions=actions.astype(out.actions.dtype), proposed=out.actions,
+            batch=batch, actions=actions, proposed=out.actions,
             extras=out.extras,
             rewards=np.array([float(rew.get(a, 0.0)) for a in agents]),
-            reward_terms=terms, costs=np.array([float(i.get("cost", 0.0)) for i in info]),
-            barrier_m=np.array([float(i.get("barrier_m", np.nan)) for i in info]),
-            intervened=np.array([bool(i.get("shield_intervened", False)) for i in info]),
+            reward_terms=terms, costs=scalars[:, 0].copy(), barrier_m=scalars[:, 1].copy(),
+            intervened=scalars[:, 2] != 0.0,
             context=context, next_obs=next_obs, next_state=centralised(next_obs),
-            next_risk=np.array([float(i.get("risk", 0.0)) for i in info]),
+            next_risk=scalars[:, 3].copy(),
             terminated=np.array([bool(term.get(a, False)) for a in agents]),
             truncated=np.array([bool(trunc.get(a, False)) for a in agents]),
             env_steps=env_steps)
+
+
+_NO_INFO: dict[str, Any] = {}

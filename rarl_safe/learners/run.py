@@ -52,6 +52,7 @@ from rarl_safe.learners.checkpoint import CheckpointError, load_checkpoint, save
 from rarl_safe.learners.common.config import load_config
 from rarl_safe.learners.common.finite import (
     NonFiniteError,
+    WeightGuard,
     check_state_tree,
     check_transition,
     check_update_scalars,
@@ -233,6 +234,7 @@ class Trainer:
         self._last_checkpoint = time.perf_counter()
         self._speed = (0.0, 0)  # controlled vehicle-steps' speed sum and count this episode
         self._grad_hooks = guard_gradients(self.algo, self.where)
+        self._weights = WeightGuard(self.algo)
 
     def where(self) -> str:
         """"at update 7 (env step 640)", for the messages of a failed run."""
@@ -378,8 +380,8 @@ class Trainer:
             where = self.where()
             stats = self.algo.update()
             check_update_scalars(stats, where)
-            check_weights(self.algo, f"after update {self.st.updates + 1} "
-                                     f"(env step {self.st.env_steps})")
+            self._weights.check(f"after update {self.st.updates + 1} "
+                                f"(env step {self.st.env_steps})")
             self.st.last_update = stats
             self.st.updates += 1
 

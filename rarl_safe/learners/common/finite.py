@@ -92,6 +92,43 @@ def check_weights(obj: Any, where: str) -> None:
                                  f"{_describe(tensor.cpu().numpy())}")
 
 
+class WeightGuard:
+    """:func:`check_weights` for the checks after every update of one learner: all its
+    floating parameters, buffers and optimiser states tested by one ``isfinite`` over their
+    concatenation (the module tensors listed once per set of modules, the optimiser states,
+    which optimisers create and a restore replaces, every time), and only when that finds a
+    non-finite value the named check, for the message."""
+
+    def __init__(self, obj: Any) -> None:
+        self.obj = obj
+        self._modules: tuple[int, ...] = ()
+        self._module_tensors: list[torch.Tensor] = []
+
+    def _tensors(self) -> list[torch.Tensor]:
+        mods = modules_of(self.obj)
+        ids = tuple(id(m) for m in mods.values())
+        if ids != self._modules:
+            self._modules = ids
+            self._module_tensors = [
+                t for m in mods.values()
+                for t in [*(p.detach() for p in m.parameters()),
+                          *(b for b in m.buffers() if b.is_floating_point())]]
+        out = list(self._module_tensors)
+        for opt in optimisers_of(self.obj).values():
+            for state in opt.state.values():
+                out += [v for v in state.values()
+                        if isinstance(v, torch.Tensor) and v.is_floating_point()]
+        return out
+
+    def check(self, where: str) -> None:
+        tensors = self._tensors()
+        flat = torch.cat([t.reshape(-1) for t in tensors]) if tensors else torch.zeros(0)
+        lrs = [g.get("lr") for o in optimisers_of(self.obj).values() for g in o.param_groups]
+        if not bool(torch.isfinite(flat).all()) or not all(
+                np.isfinite(lr) for lr in lrs if isinstance(lr, float)):
+            check_weights(self.obj, where)
+
+
 def check_state_tree(state: Any, where: str, path: str = "") -> None:
     """Every floating tensor or array of a nested state (a checkpoint's learner state: weights,
     normalisers, stored rollouts) finite; :class:`NonFiniteError` naming its key path."""

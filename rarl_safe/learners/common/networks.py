@@ -78,6 +78,18 @@ class GaussianActor(nn.Module):
         noise = torch.randn(dist.mean.shape, generator=generator, dtype=dist.mean.dtype)
         return dist.mean + dist.stddev * noise
 
+    def act_from_features(self, feats: torch.Tensor, generator: torch.Generator,
+                          deterministic: bool) -> torch.Tensor:
+        """What ``act`` draws (the mean, or :meth:`sample` of the distribution) computed
+        without building one: the same tensor operations, so the same values bit for bit;
+        ``torch.distributions`` costs more than this network's forward pass per step."""
+        assert self.net.head is not None
+        mean = self.net.head(feats)
+        if deterministic:
+            return mean
+        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+        return mean + self.log_std.exp().expand_as(mean) * noise
+
 
 class CategoricalActor(nn.Module):
     """Categorical policy over ``n_actions`` (a discrete action is one joint choice)."""
@@ -107,6 +119,18 @@ class CategoricalActor(nn.Module):
     def sample(dist: torch.distributions.Categorical,
                generator: torch.Generator) -> torch.Tensor:
         return torch.multinomial(dist.probs, 1, generator=generator).reshape(-1)
+
+    def act_from_features(self, feats: torch.Tensor, generator: torch.Generator,
+                          deterministic: bool) -> torch.Tensor:
+        """What ``act`` draws (the most probable action, or :meth:`sample`) without building
+        the distribution: its probabilities computed as ``Categorical`` does (logits
+        normalised by their log-sum-exp, then softmax), so the same values bit for bit."""
+        assert self.net.head is not None
+        logits = self.net.head(feats)
+        probs = F.softmax(logits - logits.logsumexp(dim=-1, keepdim=True), dim=-1)
+        if deterministic:
+            return probs.argmax(-1)
+        return torch.multinomial(probs, 1, generator=generator).reshape(-1)
 
 
 class Critic(nn.Module):

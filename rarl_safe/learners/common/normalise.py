@@ -50,10 +50,19 @@ class ObsNormaliser(RunningMeanStd):
     def __init__(self, dim: int, clip: float = 10.0) -> None:
         super().__init__((dim,))
         self.clip = clip
+        self._std_of: tuple[np.ndarray, np.ndarray] | None = None
+        self._std = self.std
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        z = (np.asarray(x, dtype=np.float64) - self.mean) / self.std
-        return np.clip(z, -self.clip, self.clip).astype(np.float32)
+        # called every step with statistics that change only at an update: the standard
+        # deviation is recomputed when ``mean`` / ``var`` are new arrays (update, load)
+        if self._std_of is None or self._std_of[0] is not self.mean \
+                or self._std_of[1] is not self.var:
+            self._std, self._std_of = self.std, (self.mean, self.var)
+        z = np.subtract(np.asarray(x, dtype=np.float64), self.mean)
+        np.divide(z, self._std, out=z)
+        np.clip(z, -self.clip, self.clip, out=z)
+        return z.astype(np.float32)
 
 
 class ValueNormaliser(RunningMeanStd):

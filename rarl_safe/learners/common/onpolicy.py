@@ -128,11 +128,7 @@ class OnPolicyBase(Algorithm):
     @torch.no_grad()
     def act(self, batch: AgentBatch, deterministic: bool = False) -> ActOutput:
         x = torch.from_numpy(self.obs_norm(batch.obs))
-        dist = self.actor.dist_from_features(self.actor.features(x))
-        if deterministic:
-            a = dist.mean if self.continuous else dist.probs.argmax(-1)  # type: ignore[union-attr]
-        else:
-            a = self.actor.sample(dist, self.gen)  # type: ignore[arg-type]
+        a = self.actor.act_from_features(self.actor.features(x), self.gen, deterministic)
         return ActOutput(self.from_norm_action(a.numpy().astype(np.float64)))
 
     def context_features(self, obs: np.ndarray, risk: np.ndarray,

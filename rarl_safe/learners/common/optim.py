@@ -38,7 +38,16 @@ _ADAM_STEP = _undecorated(torch.optim.Adam.step)
 
 
 class Adam(torch.optim.Adam):
-    """:class:`torch.optim.Adam` that never imports ``torch._dynamo`` (module docstring)."""
+    """:class:`torch.optim.Adam` that never imports ``torch._dynamo`` (module docstring).
+
+    ``foreach`` defaults to True (torch picks the per-parameter Python loop on the CPU): the
+    list implementation runs the same arithmetic per tensor (lerp, mul + addcmul, sqrt, div,
+    add, addcdiv) in C++ loops, so the values are the same bit for bit at a fraction of the
+    Python overhead of a small network's step."""
+
+    def __init__(self, params: Any, lr: float = 1e-3, **kwargs: Any) -> None:
+        kwargs.setdefault("foreach", True)
+        super().__init__(params, lr=lr, **kwargs)
 
     def add_param_group(self, param_group: dict[str, Any]) -> None:
         _ADD_PARAM_GROUP(self, param_group)

@@ -24,8 +24,16 @@ FIELDS = ("obs", "state", "risk", "keys", "actions", "rewards", "costs", "contex
 
 
 class RolloutStorage:
+    """Preallocated columns (one array per field, grown by doubling) and the rows of each
+    step: an added step is a slice assignment per field, not a dict of arrays kept until
+    the update concatenates them. The fields are those of the first step added (as the
+    concatenation of per-step dicts had them); a later step whose dtype differs promotes
+    the column as ``np.concatenate`` would."""
+
     def __init__(self) -> None:
-        self._steps: list[dict[str, np.ndarray]] = []
+        self._cols: dict[str, np.ndarray] = {}
+        self._step_rows: list[int] = []
+        self._n = 0
         self.env_steps = 0
 
     def __len__(self) -> int:
@@ -34,7 +42,7 @@ class RolloutStorage:
 
     @property
     def rows(self) -> int:
-        return sum(len(s["keys"]) for s in self._steps)
+        return self._n
 
     def add(self, **arrays: np.ndarray) -> None:
         """One env step; every array has one row per agent (``keys`` required)."""
@@ -42,7 +50,24 @@ class RolloutStorage:
         for name, a in arrays.items():
             if len(a) != n:
                 raise ValueError(f"storage field {name!r} has {len(a)} rows, keys has {n}")
-        self._steps.append({k: np.asarray(v) for k, v in arrays.items()})
+        if not self._step_rows:
+            self._cols = {k: np.empty((max(4 * n, 256), *np.shape(v)[1:]),
+                                      dtype=np.asarray(v).dtype) for k, v in arrays.items()}
+        missing = sorted(set(self._cols) - set(arrays))
+        if missing:
+            raise ValueError(f"storage step lacks field(s) {missing} of the first step")
+        end = self._n + n
+        for k, col in self._cols.items():
+            v = np.asarray(arrays[k])
+            if v.dtype != col.dtype:
+                col = self._cols[k] = col.astype(np.result_type(col.dtype, v.dtype))
+            if end > len(col):
+                grown = np.empty((max(2 * len(col), end), *col.shape[1:]), dtype=col.dtype)
+                grown[:self._n] = col[:self._n]
+                col = self._cols[k] = grown
+            col[self._n:end] = v
+        self._n = end
+        self._step_rows.append(n)
         self.env_steps += 1
 
     def add_transition(self, tr: Transition, **extra: np.ndarray) -> None:
@@ -53,14 +78,17 @@ class RolloutStorage:
                  terminated=tr.terminated, truncated=tr.truncated,
                  **{**{f"x_{k}": v for k, v in tr.extras.items()}, **extra})
 
+    def _fields(self) -> dict[str, np.ndarray]:
+        """Copies of the filled rows of every column."""
+        return {k: col[:self._n].copy() for k, col in self._cols.items()}
+
     def arrays(self) -> dict[str, np.ndarray]:
         """Concatenated rows plus ``step`` and ``next_row``."""
-        if not self._steps:
+        if not self._step_rows:
             raise ValueError("the rollout storage is empty")
-        names = self._steps[0].keys()
-        out = {k: np.concatenate([s[k] for s in self._steps]) for k in names}
-        out["step"] = np.concatenate([np.full(len(s["keys"]), i, dtype=np.int64)
-                                      for i, s in enumerate(self._steps)])
+        out = self._fields()
+        out["step"] = np.repeat(np.arange(len(self._step_rows), dtype=np.int64),
+                                self._step_rows)
         nxt = next_rows(out["keys"], out["step"])
         # an agent's episode ends at termination/truncation: never chain past it
         ended = out["terminated"].astype(bool) | out["truncated"].astype(bool)
@@ -69,20 +97,18 @@ class RolloutStorage:
         return out
 
     def clear(self) -> None:
-        self._steps, self.env_steps = [], 0
+        self._cols, self._step_rows, self._n, self.env_steps = {}, [], 0, 0
 
     def state_dict(self) -> dict[str, Any]:
         """Concatenated fields plus rows per step (few large tensors: fast to save)."""
-        if not self._steps:
+        if not self._step_rows:
             return {"env_steps": 0, "rows": torch.zeros(0, dtype=torch.int64), "fields": {}}
-        rows = torch.tensor([len(s["keys"]) for s in self._steps], dtype=torch.int64)
-        fields = {k: torch.from_numpy(np.ascontiguousarray(
-            np.concatenate([s[k] for s in self._steps]))) for k in self._steps[0]}
+        rows = torch.tensor(self._step_rows, dtype=torch.int64)
+        fields = {k: torch.from_numpy(v) for k, v in self._fields().items()}
         return {"env_steps": self.env_steps, "rows": rows, "fields": fields}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.env_steps = int(state["env_steps"])
-        rows = state["rows"].numpy()
-        cuts = np.cumsum(rows)[:-1]
-        fields = {k: np.split(v.numpy().copy(), cuts) for k, v in state["fields"].items()}
-        self._steps = [{k: fields[k][i] for k in fields} for i in range(len(rows))]
+        self._step_rows = [int(r) for r in state["rows"].tolist()]
+        self._cols = {k: v.numpy().copy() for k, v in state["fields"].items()}
+        self._n = int(sum(self._step_rows))

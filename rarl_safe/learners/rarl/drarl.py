@@ -334,9 +334,14 @@ def soft_termination_target(reward: torch.Tensor, terminated: torch.Tensor,
 
 @torch.no_grad()
 def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """``theta' <- tau theta + (1 - tau) theta'``."""
-    for p, pt in zip(online.parameters(), target.parameters(), strict=True):
-        pt.mul_(1.0 - tau).add_(p, alpha=tau)
+    """``theta' <- tau theta + (1 - tau) theta'`` (torch's list operations: on the CPU the
+    same per-tensor ``mul_`` and ``add_`` as a loop over the parameters, in C++)."""
+    targets, onlines = list(target.parameters()), list(online.parameters())
+    if len(targets) != len(onlines):
+        raise ValueError(f"soft_update: {len(targets)} target and {len(onlines)} online "
+                         "parameters")
+    torch._foreach_mul_(targets, 1.0 - tau)
+    torch._foreach_add_(targets, onlines, alpha=tau)
 
 
 def is_converged(q_means: np.ndarray, window: int, tol: float) -> bool:
