@@ -237,3 +237,4 @@ def test_soft_update_equals_the_per_parameter_loop() -> None:
     soft_update(target, online, 0.01)
     for got, w in zip(target.parameters(), want, strict=True):
         assert torch.equal(got.detach(), w)
+

@@ -39,6 +39,14 @@ class MLP(nn.Module):
     def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.trunk(x)
 
+    def features_functional(self, x: torch.Tensor) -> torch.Tensor:
+        """:meth:`features` as the layers' own functions (``F.linear``, ``torch.tanh``): the
+        same values without ``nn.Module``'s call overhead, for the forward of every step."""
+        for layer in self.trunk:
+            x = (F.linear(x, layer.weight, layer.bias) if isinstance(layer, nn.Linear)
+                 else torch.tanh(x))
+        return x
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         assert self.head is not None
         return self.head(self.trunk(x))
@@ -83,8 +91,9 @@ class GaussianActor(nn.Module):
         """What ``act`` draws (the mean, or :meth:`sample` of the distribution) computed
         without building one: the same tensor operations, so the same values bit for bit;
         ``torch.distributions`` costs more than this network's forward pass per step."""
-        assert self.net.head is not None
-        mean = self.net.head(feats)
+        head = self.net.head
+        assert head is not None
+        mean = F.linear(feats, head.weight, head.bias)
         if deterministic:
             return mean
         noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
@@ -125,8 +134,9 @@ class CategoricalActor(nn.Module):
         """What ``act`` draws (the most probable action, or :meth:`sample`) without building
         the distribution: its probabilities computed as ``Categorical`` does (logits
         normalised by their log-sum-exp, then softmax), so the same values bit for bit."""
-        assert self.net.head is not None
-        logits = self.net.head(feats)
+        head = self.net.head
+        assert head is not None
+        logits = F.linear(feats, head.weight, head.bias)
         probs = F.softmax(logits - logits.logsumexp(dim=-1, keepdim=True), dim=-1)
         if deterministic:
             return probs.argmax(-1)

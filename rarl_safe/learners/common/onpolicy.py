@@ -128,7 +128,8 @@ class OnPolicyBase(Algorithm):
     @torch.no_grad()
     def act(self, batch: AgentBatch, deterministic: bool = False) -> ActOutput:
         x = torch.from_numpy(self.obs_norm(batch.obs))
-        a = self.actor.act_from_features(self.actor.features(x), self.gen, deterministic)
+        feats = self.actor.net.features_functional(x)
+        a = self.actor.act_from_features(feats, self.gen, deterministic)
         return ActOutput(self.from_norm_action(a.numpy().astype(np.float64)))
 
     def context_features(self, obs: np.ndarray, risk: np.ndarray,

@@ -146,6 +146,12 @@ class QNetwork(nn.Module):
         assert self.mlp.head is not None
         return self.mlp.head(feats), feats
 
+    def q_values(self, x: torch.Tensor) -> torch.Tensor:
+        """``forward(x)[0]`` as the layers' functions (the per-step greedy action)."""
+        head = self.mlp.head
+        assert head is not None
+        return F.linear(self.mlp.features_functional(x), head.weight, head.bias)
+
 
 class DRARL(Algorithm):
     action_type: ClassVar[str] = "discrete"
@@ -201,7 +207,7 @@ class DRARL(Algorithm):
 
     @torch.no_grad()
     def act(self, batch: AgentBatch, deterministic: bool = False) -> ActOutput:
-        q, _ = self.q(self.augmented(batch.obs, batch.risk))
+        q = self.q.q_values(self.augmented(batch.obs, batch.risk))
         greedy = q.argmax(-1).numpy().astype(np.int64)
         if deterministic:
             return ActOutput(greedy)
