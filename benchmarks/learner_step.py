@@ -18,9 +18,13 @@ first on ``PYTHONPATH``, e.g. ``git worktree add ../base c896ccc``), alternating
 interpreters (A B, then B A), the fastest of ``--repeats`` kept, and the ratio baseline / new
 of the learner's CPU per step written atomically to ``--out``.
 
+``--threads 1 2`` instead measures this build alone with ``torch.set_num_threads`` at each
+count (the ``torch_threads`` config field), alternating, CPU and wall time per step.
+
 Usage: python benchmarks/learner_step.py --baseline DIR [--steps 1536] [--warmup 600]
        [--repeats 3] [--methods ...] [--out FILE]
-       python benchmarks/learner_step.py --row METHOD [--steps ...] [--warmup ...]
+       python benchmarks/learner_step.py --threads 1 2 [--methods ...] [--out FILE]
+       python benchmarks/learner_step.py --row METHOD [--torch-threads N] [--steps ...]
 """
 
 from __future__ import annotations
@@ -141,7 +145,8 @@ class SyntheticEnv:
         return None
 
 
-def measure(method: str, steps: int, warmup: int, agents: int, turnover: int) -> dict[str, Any]:
+def measure(method: str, steps: int, warmup: int, agents: int, turnover: int,
+            torch_threads: int | None = None) -> dict[str, Any]:
     import torch
 
     import rarl_safe.learners.run as run
@@ -150,9 +155,11 @@ def measure(method: str, steps: int, warmup: int, agents: int, turnover: int) ->
     action_type = method_module(method).ALGORITHM.action_type
     env = SyntheticEnv(action_type, agents=agents, turnover=turnover,
                        episode_steps=warmup + steps + 10)
-    run.make_run_env = lambda *a, **k: env  # type: ignore[assignment]
-    spec = run.RunSpec(method=method, scenario="toy-constrained-v0", demand="medium", shield=True,
-                       seed=0, total_env_steps=10**9, eval_every_steps=10**9, eval_episodes=1)
+    run.make_run_env = lambda *a, **k: env
+    overrides = {} if torch_threads is None else {"torch_threads": torch_threads}
+    spec = run.RunSpec(method=method, scenario="toy-constrained-v0", demand="medium",
+                       shield=True, seed=0, total_env_steps=10**9, eval_every_steps=10**9,
+                       eval_episodes=1, config_overrides=overrides)
     with tempfile.TemporaryDirectory() as tmp:
         tr = run.Trainer(spec, Path(tmp), None)
         col, algo = tr.collector, tr.algo
@@ -182,11 +189,14 @@ def measure(method: str, steps: int, warmup: int, agents: int, turnover: int) ->
             "torch_threads": torch.get_num_threads()}
 
 
-def run_row(root: Path, method: str, a: argparse.Namespace) -> dict[str, Any]:
+def run_row(root: Path, method: str, a: argparse.Namespace,
+            torch_threads: int | None = None) -> dict[str, Any]:
     env = dict(os.environ, PYTHONPATH=str(root))
     cmd = [sys.executable, str(Path(__file__).resolve()), "--row", method, "--steps",
            str(a.steps), "--warmup", str(a.warmup), "--agents", str(a.agents), "--turnover",
            str(a.turnover)]
+    if torch_threads is not None:
+        cmd += ["--torch-threads", str(torch_threads)]
     out = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True, timeout=1800)
     if out.returncode != 0:
         raise RuntimeError(f"{method} failed under {root}:\n{out.stderr[-3000:]}")
@@ -205,13 +215,21 @@ def main() -> None:
     ap.add_argument("--turnover", type=int, default=40)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS)
+    ap.add_argument("--torch-threads", type=int, default=None,
+                    help="--row: torch intra-op threads (default: the config's)")
+    ap.add_argument("--threads", type=int, nargs="*", default=None,
+                    help="instead of two builds: this build at each thread count, alternating")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "learner_step.json")
     a = ap.parse_args()
     if a.row is not None:
-        print("ROW " + json.dumps(measure(a.row, a.steps, a.warmup, a.agents, a.turnover)))
+        print("ROW " + json.dumps(measure(a.row, a.steps, a.warmup, a.agents, a.turnover,
+                                          a.torch_threads)))
+        return
+    if a.threads:
+        threads_main(a)
         return
     if a.baseline is None:
-        ap.error("--baseline DIR is required without --row")
+        ap.error("--baseline DIR is required without --row or --threads")
     builds = {"baseline": a.baseline.resolve(), "new": HERE.parent}
     load0 = os.getloadavg()
     t0 = time.perf_counter()
@@ -234,6 +252,31 @@ def main() -> None:
            "load_average_before": load0, "load_average_after": os.getloadavg(),
            "run_wall_s": time.perf_counter() - t0, "cpus": os.cpu_count(),
            "python": platform.python_version(), "results": results}
+    from rarl_safe._io import write_json_atomic
+
+    write_json_atomic(a.out, doc, indent=1)
+
+
+def threads_main(a: argparse.Namespace) -> None:
+    """This build with ``torch.set_num_threads(k)`` for each k of ``--threads``, alternating."""
+    load0, t0 = os.getloadavg(), time.perf_counter()
+    results = []
+    for method in a.methods:
+        runs: dict[str, list[dict[str, Any]]] = {str(k): [] for k in a.threads}
+        for r in range(a.repeats):
+            for k in (a.threads if r % 2 == 0 else a.threads[::-1]):
+                runs[str(k)].append(run_row(HERE.parent, method, a, k))
+        best = {k: min(x["learner_cpu_ms_per_step"] for x in v) for k, v in runs.items()}
+        wall = {k: min(x["wall_s"] / x["steps"] * 1e3 for x in v) for k, v in runs.items()}
+        results.append({"method": method, "runs": runs, "cpu_ms_per_step": best,
+                        "wall_ms_per_step": wall})
+        print(f"{method:8s} " + "  ".join(f"{k} thread(s): {best[k]:.3f} ms CPU, "
+                                           f"{wall[k]:.3f} ms wall" for k in best), flush=True)
+    doc = {"what": "learner-layer ms per training step by torch thread count (synthetic env, "
+                   "fastest of repeats)", "threads": a.threads, "steps": a.steps,
+           "warmup": a.warmup, "agents": a.agents, "repeats": a.repeats,
+           "load_average_before": load0, "load_average_after": os.getloadavg(),
+           "run_wall_s": time.perf_counter() - t0, "cpus": os.cpu_count(), "results": results}
     from rarl_safe._io import write_json_atomic
 
     write_json_atomic(a.out, doc, indent=1)

@@ -82,22 +82,24 @@ class BiAC(OnPolicyBase):
         if n == 0:
             return ActOutput(self.from_norm_action(a_n), {"lead_in": lead_in})
         head = int(order[0])
-        out = self.leader_actor.net(obs[head])
-        a_n[head] = self._draw(out, self.leader_actor.log_std.exp() if self.continuous
-                               else None, deterministic)
+        leader: Any = self.leader_actor
+        actor: Any = self.actor
+        out = leader.net(obs[head])
+        a_n[head] = self._draw(out, leader.log_std.exp() if self.continuous else None,
+                               deterministic)
         # followers: the observation part of the first layer for every row in one product,
         # then per agent only its leader-action part and the remaining layers (the chain is
         # sequential by definition), as the modules' own functions (Linear: F.linear, Tanh:
         # torch.tanh; the same values as calling the modules, without their dispatch)
-        first, rest = self.actor.net.trunk[0], self.actor.net.trunk[1:]
-        head_layer = self.actor.net.head
+        first, rest = actor.net.trunk[0], list(actor.net.trunk)[1:]
+        head_layer = actor.net.head
         assert isinstance(first, torch.nn.Linear) and isinstance(head_layer, torch.nn.Linear)
         layers = [(m.weight, m.bias) if isinstance(m, torch.nn.Linear) else None
                   for m in rest]
         d_obs = self.env_spec.obs_dim
         base = obs @ first.weight[:, :d_obs].T + first.bias
         w_lead = first.weight[:, d_obs:]
-        std = self.actor.log_std.exp() if self.continuous else None
+        std = actor.log_std.exp() if self.continuous else None
         lead_t = torch.from_numpy(lead_in)
         prev = head
         for r in order[1:].tolist():

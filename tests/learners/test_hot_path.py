@@ -62,15 +62,17 @@ def _biac_act_reference(algo: BiAC, batch: AgentBatch, deterministic: bool) -> A
         return np.asarray(int(torch.multinomial(torch.softmax(out, -1), 1, generator=algo.gen)))
 
     head = int(order[0])
-    a_n[head] = draw(algo.leader_actor.net(obs[head]), algo.leader_actor)
-    first, rest = algo.actor.net.trunk[0], algo.actor.net.trunk[1:]
+    leader: Any = algo.leader_actor
+    actor: Any = algo.actor
+    a_n[head] = draw(leader.net(obs[head]), leader)
+    first, rest = actor.net.trunk[0], actor.net.trunk[1:]
     d_obs = algo.env_spec.obs_dim
     base = obs @ first.weight[:, :d_obs].T + first.bias
     prev = head
     for r in order[1:].tolist():
         lead_in[r] = algo.encode(a_n[prev])
         h = rest(base[r] + first.weight[:, d_obs:] @ torch.from_numpy(lead_in[r]))
-        a_n[r] = draw(algo.actor.net.head(h), algo.actor)
+        a_n[r] = draw(actor.net.head(h), actor)
         prev = r
     return algo.from_norm_action(a_n), lead_in
 
@@ -173,7 +175,7 @@ class TurnoverEnv:
 def test_collector_log_and_odometer_equal_per_step_accumulation() -> None:
     col = Collector(TurnoverEnv(), np.random.default_rng(0), learn_from="proposed",
                     cost_limit=0.5)
-    log, odo = EpisodeLog(), {}
+    log, odo = EpisodeLog(), dict[str, float]()
 
     def policy(batch: AgentBatch) -> Any:
         from rarl_safe.learners.base import ActOutput

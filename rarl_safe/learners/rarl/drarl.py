@@ -342,7 +342,8 @@ def soft_termination_target(reward: torch.Tensor, terminated: torch.Tensor,
 def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
     """``theta' <- tau theta + (1 - tau) theta'`` (torch's list operations: on the CPU the
     same per-tensor ``mul_`` and ``add_`` as a loop over the parameters, in C++)."""
-    targets, onlines = list(target.parameters()), list(online.parameters())
+    targets: list[torch.Tensor] = list(target.parameters())
+    onlines: list[torch.Tensor] = list(online.parameters())
     if len(targets) != len(onlines):
         raise ValueError(f"soft_update: {len(targets)} target and {len(onlines)} online "
                          "parameters")
