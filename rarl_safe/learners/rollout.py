@@ -114,11 +114,15 @@ class Collector:
         self.keys: dict[str, int] = {}
         self.running = False
         self._next_key = 0
+        self._new_odometer()
         self._new_episode_log()
 
-    def _new_episode_log(self) -> None:
+    def _new_odometer(self) -> None:
+        """With the agent keys cleared: keys from here on are >= the base."""
         self._odo_base = self.key_base + self._next_key  # the episode's first key
         self._odo = np.zeros(64)  # distance driven [m] per key - _odo_base
+
+    def _new_episode_log(self) -> None:
         self._log_steps: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._log_n = 0
         self._log_cache: EpisodeLog | None = EpisodeLog()
@@ -156,6 +160,7 @@ class Collector:
         seed = int(self.rng.integers(0, 2**31 - 1))
         self.obs, self.infos = self.env.reset(seed=seed)
         self.keys = {}
+        self._new_odometer()
         self._new_episode_log()
         self.running = bool(self.env.agents)
         self.episode += 1
@@ -170,6 +175,9 @@ class Collector:
     def _odo_rows(self, keys: np.ndarray) -> np.ndarray:
         """Rows of the odometer array for ``keys`` (grown to fit)."""
         rows = keys - self._odo_base
+        if len(rows) and int(rows.min()) < 0:  # never wrap around to another agent's row
+            raise ValueError(f"agent key {int(keys.min())} predates the odometer's episode "
+                             f"(first key {self._odo_base})")
         need = int(rows.max()) + 1 if len(rows) else 0
         if need > len(self._odo):
             self._odo = np.concatenate([self._odo, np.zeros(max(need, 2 * len(self._odo))

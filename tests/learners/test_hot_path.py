@@ -240,3 +240,22 @@ def test_soft_update_equals_the_per_parameter_loop() -> None:
     for got, w in zip(target.parameters(), want, strict=True):
         assert torch.equal(got.detach(), w)
 
+
+
+def test_collector_log_reset_keeps_the_odometer() -> None:
+    col = Collector(TurnoverEnv(), np.random.default_rng(0), learn_from="proposed",
+                    cost_limit=0.5)
+
+    def policy(batch: AgentBatch) -> Any:
+        from rarl_safe.learners.base import ActOutput
+
+        return ActOutput(np.zeros(len(batch), np.int64))
+
+    col.step(policy, 1)
+    col.step(policy, 2)
+    before = col.batch()[1].order_key
+    col.log = EpisodeLog()  # a fresh log mid-episode: the distances driven stay
+    assert col.log.steps == 0 and not col.log.returns
+    np.testing.assert_array_equal(col.batch()[1].order_key, before)
+    with pytest.raises(ValueError, match="empty EpisodeLog"):
+        col.log = EpisodeLog(steps=3)
