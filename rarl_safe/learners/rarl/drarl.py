@@ -146,6 +146,12 @@ class QNetwork(nn.Module):
         assert self.mlp.head is not None
         return self.mlp.head(feats), feats
 
+    def q_values(self, x: torch.Tensor) -> torch.Tensor:
+        """``forward(x)[0]`` as the layers' functions (the per-step greedy action)."""
+        head = self.mlp.head
+        assert head is not None
+        return F.linear(self.mlp.features_functional(x), head.weight, head.bias)
+
 
 class DRARL(Algorithm):
     action_type: ClassVar[str] = "discrete"
@@ -201,7 +207,7 @@ class DRARL(Algorithm):
 
     @torch.no_grad()
     def act(self, batch: AgentBatch, deterministic: bool = False) -> ActOutput:
-        q, _ = self.q(self.augmented(batch.obs, batch.risk))
+        q = self.q.q_values(self.augmented(batch.obs, batch.risk))
         greedy = q.argmax(-1).numpy().astype(np.int64)
         if deterministic:
             return ActOutput(greedy)
@@ -334,9 +340,15 @@ def soft_termination_target(reward: torch.Tensor, terminated: torch.Tensor,
 
 @torch.no_grad()
 def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """``theta' <- tau theta + (1 - tau) theta'``."""
-    for p, pt in zip(online.parameters(), target.parameters(), strict=True):
-        pt.mul_(1.0 - tau).add_(p, alpha=tau)
+    """``theta' <- tau theta + (1 - tau) theta'`` (torch's list operations: on the CPU the
+    same per-tensor ``mul_`` and ``add_`` as a loop over the parameters, in C++)."""
+    targets: list[torch.Tensor] = list(target.parameters())
+    onlines: list[torch.Tensor] = list(online.parameters())
+    if len(targets) != len(onlines):
+        raise ValueError(f"soft_update: {len(targets)} target and {len(onlines)} online "
+                         "parameters")
+    torch._foreach_mul_(targets, 1.0 - tau)
+    torch._foreach_add_(targets, onlines, alpha=tau)
 
 
 def is_converged(q_means: np.ndarray, window: int, tol: float) -> bool:
