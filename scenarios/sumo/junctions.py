@@ -47,8 +47,9 @@ Keep clear: a controlled vehicle outside a junction gets an obstacle at the star
 (the stop line) when the lane its path leads to has a slow vehicle (below 4 x ``STOPPED_MPS``)
 whose rear is less than the ego's length + ``KEEP_CLEAR_GAP_M`` from the lane's start.
 
-A pedestrian crossing is an obstacle when a person on it is within ``PED_WINDOW_M`` (along the
-crossing) of the point where the vehicle's path crosses it.
+A pedestrian crossing is an obstacle when a person on it, or about to step on from a walking
+area, is within ``PED_WINDOW_M`` (along the crossing) of the point where the vehicle's path
+crosses it (:mod:`scenarios.sumo.pedestrians`).
 """
 
 from __future__ import annotations
@@ -61,13 +62,14 @@ from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.junction_tails import Tails, tail_rows
 from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.passage import follows_through, release_yield_cycles
+from scenarios.sumo.pedestrians import PED_WINDOW_M as PED_WINDOW_M  # kept public
+from scenarios.sumo.pedestrians import pedestrian_rows, people_near_crossings
 from scenarios.sumo.scene import ObstacleRows, _f, _i2
 from scenarios.sumo.yield_gate import YieldGate
 
 CONFLICT_MARGIN_M = 4.0
 AT_POINT_M = 2.5
 EGO_ACCEL = 2.0
-PED_WINDOW_M = 4.0
 STOPPED_MPS = 0.5
 KEEP_CLEAR_GAP_M = 3.0
 CLEAR_MAX_M = 6.0  # cap of the foe's clearance past the point (near-parallel paths)
@@ -334,18 +336,7 @@ def _keep_clear_rows(net: NetInfo, lanes: list[str], pos: np.ndarray, ego: np.nd
 
 def _pedestrian_rows(sumo: Any, net: NetInfo, ego: np.ndarray, code: np.ndarray,
                      d0: np.ndarray, rows: ObstacleRows, lookahead_m: float) -> None:
-    person = sumo.person
-    ped_pos: dict[str, np.ndarray] = {}
-    for c in net.crossing_edges:
-        pids = sumo.edge.getLastStepPersonIDs(c)
-        if pids:
-            ped_pos[c] = np.array([person.getLanePosition(p) for p in pids], dtype=float)
-    if not ped_pos:
-        return
-    for i in (int(k) for k in ego):
-        for cid, s_path, s_cross in net.crossings.get(net.path_ids[code[i]], ()):
-            gap = d0[i] + s_path
-            peds = ped_pos.get(cid)
-            if (peds is not None and 0.0 <= gap < lookahead_m
-                    and bool(np.any(np.abs(peds - s_cross) < PED_WINDOW_M))):
-                rows.add(i, -1, float(gap), ObstacleKind.PEDESTRIAN)
+    """Crossings with a person on or about to step on (:mod:`scenarios.sumo.pedestrians`)."""
+    ped_pos = people_near_crossings(sumo, net.crossing_edges, net.crossing_entries,
+                                    sumo.trafficlight.getRedYellowGreenState)
+    pedestrian_rows(ped_pos, net.crossings, net.path_ids, ego, code, d0, rows, lookahead_m)

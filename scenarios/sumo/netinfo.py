@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios.sumo.pedestrians import CrossingEntry, crossing_entries
+
 _MERGE_TOL_M = 0.5
 DIVERGE_WIDTH_M = 2.5  # paths further apart than this no longer overlap (vehicle width + margin)
 
@@ -40,6 +42,8 @@ class NetInfo:
     # the path, offset of the path's crossing point along the crossing lane)
     crossings: dict[str, list[tuple[str, float, float]]] = field(default_factory=dict)
     crossing_edges: tuple[str, ...] = ()
+    # walking area edge -> {crossing edge -> where its people step on} (pedestrians.py)
+    crossing_entries: dict[str, dict[str, CrossingEntry]] = field(default_factory=dict)
     # dense forms for vectorised lookups: path ids, index, (P, P) offsets (NaN: no relation)
     path_ids: tuple[str, ...] = ()
     path_index: dict[str, int] = field(default_factory=dict)
@@ -121,6 +125,7 @@ def load_netinfo(net_file: Path) -> NetInfo:
             elif func == "internal" and lane.get("allow") != "pedestrian":
                 internal_vehicle_lanes.append(lid)
     info.crossing_edges = tuple(sorted(crossing_lanes))
+    info.crossing_entries = crossing_entries(net_file)
     info.tls_ids = tuple(sorted({t.get("id", "") for t in root.iter("tlLogic")}))
     nxt: dict[str, str] = {}
     nxt_edges: dict[str, set[str]] = {}
