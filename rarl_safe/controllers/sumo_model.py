@@ -1,7 +1,7 @@
 """``sumo``: SUMO's own car-following (Krauss) and lane-change (LC2013) logic, made aggressive.
 
 The bridge takes SUMO's own control away from the controlled vehicles (speed mode 32, lane-
-change mode 0, docs/scenarios.md), so SUMO's models are *asked* rather than obeyed. Exact
+change mode 256, docs/scenarios.md), so SUMO's models are *asked* rather than obeyed. Exact
 semantics, per controlled vehicle and step:
 
 * Parameters. At ``reset`` the controlled vType (``av``) gets ``tau`` = ``tau_s`` (0.5 s;

@@ -7,8 +7,12 @@
   shield integrates), ``--step-length 0.1`` by default, ``--collision.check-junctions true`` and
   ``--collision.action warn`` (or ``remove``; never ``none``, which reports nothing).
 * Controlled vehicles (vType ``av``) get speed mode 32 (all of SUMO's checks off: safe speed,
-  max accel/decel, right of way, red lights) and lane-change mode 0 (no lane change of its own;
-  our requests are executed without checking others). A commanded acceleration ``a`` is applied
+  max accel/decel, right of way, red lights) and lane-change mode 256 (no lane change of its
+  own; our requests are executed unless the target place is taken when SUMO makes the change,
+  bits 8-9 = 1, "avoid immediate collisions": a human two lanes over can take the same gap in
+  the same step, after the shield checked it; heavy highway merge, ``idm`` shielded, seed
+  31337, t = 415.0 s, ``hw_in.389`` and ``ramp.76`` changed into ``hw_acc_1`` side by side).
+  A commanded acceleration ``a`` is applied
   as ``vehicle.setSpeed(id, max(0, v + a*dt))``: with the ballistic update and all checks off
   the vehicle ends the step at exactly that speed and moves ``(v + v')/2 * dt``, i.e. constant
   acceleration ``a`` over the step (accelerations below ``-v/dt`` stop it at the end of the
@@ -63,7 +67,7 @@ from scenarios.sumo.scene import (
 from scenarios.sumo.targets import TargetLanes
 
 SPEED_MODE_ALL_CHECKS_OFF = 32
-LANE_CHANGE_MODE_NO_AUTONOMY = 0
+LANE_CHANGE_MODE_NO_AUTONOMY = 256  # no own changes; requests avoid immediate collisions
 # subscribed for every vehicle (road id and lane index follow from the lane id: LaneTable)
 SUB_VARS = (VAR_SPEED, VAR_LANE_ID, VAR_LANEPOSITION, VAR_POSITION, VAR_ACCELERATION)
 SUB_VARS_CONTROLLED = (*SUB_VARS, VAR_ROUTE_INDEX, VAR_ANGLE)

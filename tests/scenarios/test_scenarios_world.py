@@ -258,3 +258,35 @@ def test_commands_stay_within_lane_limit_and_vtype_bounds() -> None:
                 assert a <= 3.0 + 1e-6, (sc.ids[j], a)
                 assert sc.speed_mps[j] <= max(limit[j], prev.speed_mps[i]) + 1e-6
         assert clipped > 0
+
+
+def test_a_lane_change_into_a_place_taken_alongside_is_not_executed() -> None:
+    """Lane-change mode 256: SUMO refuses a requested change whose target place is taken when
+    it makes the change (a human two lanes over can take the gap the shield checked in the
+    same step: heavy highway merge, t = 415.0 s, docs/scenarios.md). With mode 0 the change
+    below is executed and SUMO reports a side collision."""
+    with World("highway-merge-v0", np.random.default_rng(0), demand="heavy", av_share=0.5,
+               duration_s=120) as w:
+        sc = w.start()
+        tried = 0
+        for _ in range(900):
+            lc = np.zeros(sc.n, dtype=int)
+            alongside = np.flatnonzero(sc.lat_overlap)
+            wants: dict[str, tuple[str, int]] = {}
+            for k in alongside.tolist():
+                ego, other = (int(x) for x in sc.lat_pairs[k])
+                if sc.ids[ego] not in wants and sc.lane_ids[ego][0] != ":":
+                    lc[ego] = int(sc.lat_side[k])
+                    wants[sc.ids[ego]] = (sc.lane_ids[ego], other)
+            before = len(w.collisions.events)
+            sc = w.step(idm_accel(sc, 13.0), lc)
+            index = sc.index()
+            for vid, (lane, _other) in wants.items():
+                if vid in index and sc.lane_ids[index[vid]][0] != ":":
+                    assert sc.lane_ids[index[vid]] == lane, vid  # the change was refused
+                    tried += 1
+            sides = [e for e in w.collisions.events[before:] if e.kind == "side"]
+            assert sides == [], sides
+            if tried >= 5:
+                break
+        assert tried >= 5
