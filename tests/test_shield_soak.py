@@ -2,7 +2,9 @@
 simulated minutes of the heavy highway merge, ``idm`` behind the shield, through the runner of
 ``rarl-safe shield``. It must keep moving (no deadlock, no vehicle standing for a minute,
 outflow in every window after the first), cause no at-fault collision and not grow in memory.
-Several minutes of CPU."""
+Several minutes of CPU. It found the side contact of t = 415.0 s (``hw_in.389`` changed back
+into ``hw_acc_1`` in the step that the human ``ramp.76`` changed into it from ``hw_acc_0``),
+fixed by lane-change mode 256 (scenarios/sumo/world.py)."""
 
 from __future__ import annotations
 
@@ -14,9 +16,6 @@ from rarl_safe.shielded_sumo.run import ShieldRunConfig, run_shield
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open (issue 17): at this revision the run has one "
-                   "at-fault side contact at t = 415.0 s (hw_in.389 -> ramp.76), found by "
-                   "this test; remove the mark once it passes")
 def test_twenty_minutes_of_heavy_merge_traffic_keep_moving_and_stay_safe() -> None:
     got = run_shield(ShieldRunConfig(scenario="highway-merge-v0", controller="idm",
                                      demand="heavy", steps=12_000, seed=31337))
