@@ -60,12 +60,13 @@ import numpy as np
 
 from scenarios.sumo.context import ObstacleKind
 from scenarios.sumo.junction_tails import Tails, tail_rows
+from scenarios.sumo.lane_change_foes import parallel_paths, shadow_pairs, shadow_rows
 from scenarios.sumo.netinfo import NetInfo
 from scenarios.sumo.passage import follows_through, release_yield_cycles
 from scenarios.sumo.pedestrians import PED_WINDOW_M as PED_WINDOW_M  # kept public
 from scenarios.sumo.pedestrians import pedestrian_rows, people_near_crossings
 from scenarios.sumo.scene import ObstacleRows, _f, _i2
-from scenarios.sumo.yield_gate import YieldGate
+from scenarios.sumo.yield_gate import YieldGate, stop_distance_m
 
 CONFLICT_MARGIN_M = 4.0
 AT_POINT_M = 2.5
@@ -136,6 +137,8 @@ class NextLinks:
                                    axis=1, initial=np.inf)
         self.gate = YieldGate(net)
         self.tails = Tails(net)
+        self.parallel = parallel_paths(net)  # adjacent lanes of each path's edge
+        self.path_len_m = np.array([net.lane_length.get(p, 0.0) for p in net.path_ids])
 
     def new_step(self) -> None:
         self._tls.clear()
@@ -245,6 +248,8 @@ def junction_rows(
     if ego.size == 0:
         return empty
     _pedestrian_rows(next_links.sumo, net, ego, code, d0, rows, lookahead_m)
+    _lane_change_foe_rows(net, next_links, ids, lanes, ego, foe, code, d0, prio, controlled,
+                          speed, length, rows, yield_horizon_s)
     _keep_clear_rows(net, lanes, pos, ego, code, d0, speed, length, rows)
     ce, cf = code[ego][:, None], code[foe][None, :]
     same = ego[:, None] == foe[None, :]
@@ -314,6 +319,33 @@ def junction_rows(
     return np.stack([ei, fj], axis=1), de, df, y.astype(bool)
 
 
+def _lane_change_foe_rows(net: NetInfo, next_links: NextLinks, ids: list[str],
+                          lanes: list[str], ego: np.ndarray, foe: np.ndarray, code: np.ndarray,
+                          d0: np.ndarray, prio: np.ndarray, controlled: np.ndarray,
+                          speed: np.ndarray, length: np.ndarray, rows: ObstacleRows,
+                          yield_horizon_s: float) -> None:
+    """Rows for humans beside a conflicting path (:mod:`scenarios.sumo.lane_change_foes`):
+    the worst-case gap test and obstacle of a link without priority, for shadow pairs."""
+    ei, fj, sc, sd = shadow_pairs(next_links.parallel, ego, foe, code, d0, controlled, prio,
+                                  next_links.path_len_m)
+    if ei.size == 0:
+        return
+    de = d0[ei] + net.conf_s_ego[code[ei], sc]
+    df = sd + net.conf_s_foe[code[ei], sc]
+    ok = ~np.isnan(de)
+    if not ok.any():
+        return
+    ei, fj, sc, sd, de, df = ei[ok], fj[ok], sc[ok], sd[ok], de[ok], df[ok]
+    half = 0.5 * (next_links.widths(ids, ei) + next_links.widths(ids, fj))
+    clearance = conflict_clearance(half, next_links.conf_sin[code[ei], sc])
+    t_foe = next_links.gate.foe_arrival_s(lanes, fj, sc, df, speed[fj])
+    t_ego = _arrival_s(de + length[ei], speed[ei], EGO_ACCEL)
+    stop_m = d0[ei] + np.maximum(next_links.first_conf_m[code[ei]] - CONFLICT_MARGIN_M, 0.0)
+    stop_m = np.minimum(stop_m, de - CONFLICT_MARGIN_M)
+    shadow_rows(net, ei, fj, sc, sd, code, d0, speed, length, clearance, t_foe, t_ego, stop_m,
+                stop_distance_m(speed[ei]), yield_horizon_s, rows)
+
+
 def _keep_clear_rows(net: NetInfo, lanes: list[str], pos: np.ndarray, ego: np.ndarray,
                      code: np.ndarray, d0: np.ndarray, speed: np.ndarray, length: np.ndarray,
                      rows: ObstacleRows) -> None:
@@ -337,6 +369,8 @@ def _keep_clear_rows(net: NetInfo, lanes: list[str], pos: np.ndarray, ego: np.nd
 def _pedestrian_rows(sumo: Any, net: NetInfo, ego: np.ndarray, code: np.ndarray,
                      d0: np.ndarray, rows: ObstacleRows, lookahead_m: float) -> None:
     """Crossings with a person on or about to step on (:mod:`scenarios.sumo.pedestrians`)."""
+    if not net.crossing_edges:
+        return
     ped_pos = people_near_crossings(sumo, net.crossing_edges, net.crossing_entries,
-                                    sumo.trafficlight.getRedYellowGreenState)
+                                    lambda tls: sumo.trafficlight.getRedYellowGreenState(tls))
     pedestrian_rows(ped_pos, net.crossings, net.path_ids, ego, code, d0, rows, lookahead_m)
