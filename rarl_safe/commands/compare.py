@@ -8,7 +8,8 @@ from typing import Any
 from rarl_safe.commands._arguments import non_negative_int, positive_int
 from rarl_safe.commands._out import add_force_argument, mark, owner, prepare_out
 
-_PROFILE_NAMES = ("smoke", "quick", "paper")
+_PROFILE_NAMES = ("smoke", "quick", "standard", "paper")
+_COSTS = "benchmarks/results/compare_cost.json"
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -20,7 +21,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "is an independent task (local worker processes or Ray), finished runs are skipped on "
         "restart, failed runs are retried once and then reported; at the end the tables and "
         "plots are rebuilt from the stored results (as `rarl-safe report DIR` does). "
-        "Profiles: smoke (CI, minutes), quick (under 30 min on 2 cores), paper (full grid).",
+        "Profiles: smoke (CI, minutes), quick (the demo: minutes on 2 cores), standard (the "
+        "comparison that answers the question; `--estimate` says how long), paper (full grid). "
+        "Profiles with a warm start first run `rarl-safe pretrain` once per family (DIR/pretrain), "
+        "and those with a sanity reference evaluate it on the same seeds (DIR/reference).",
     )
     parser.add_argument("--profile", choices=_PROFILE_NAMES, default="quick",
                         help="grid and per-run budget (default quick)")
@@ -48,11 +52,41 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         help="output directory (default compare-<profile>)")
     parser.add_argument("--report-seed", type=non_negative_int, default=0,
                         help="seed of the bootstrap generator of the tables (default 0)")
+    parser.add_argument("--from-scratch", action="store_true",
+                        help="also run the profile's from-scratch arm (its scratch methods "
+                        "from random weights, same grid and budget) into DIR/scratch")
+    parser.add_argument("--estimate", action="store_true",
+                        help="print the grid's runs and its wall time on --cores cores from the "
+                        "measured per-step costs (--costs) and exit without training")
+    parser.add_argument("--costs", default=_COSTS, metavar="FILE",
+                        help=f"per-step costs of benchmarks/compare_cost.py (default {_COSTS})")
+    parser.add_argument("--cores", type=positive_int, default=2, metavar="N",
+                        help="cores the --estimate assumes (default 2)")
     add_force_argument(parser)
     parser.set_defaults(handler=_run)
 
 
+STAGES_MODULE = "rarl_safe.experiments.stages"
+
+
+def _estimate(profile: Any, costs_path: Any, cores: int, from_scratch: bool) -> int:
+    from rarl_safe.experiments._io import read_json
+    from rarl_safe.experiments.budget import estimate
+
+    if not costs_path.is_file():
+        raise ValueError(f"--costs {costs_path}: no such file (run benchmarks/compare_cost.py)")
+    got = estimate(profile, read_json(costs_path), cores=cores, from_scratch=from_scratch)
+    print(f"compare --estimate: profile {profile.name}, {got.runs} training runs and "
+          f"{got.tasks} warm-start/reference tasks, {got.cpu_s / 3600:.1f} CPU-hours, about "
+          f"{got.wall_s / 3600:.1f} h on {got.cores} idle cores (per-step costs from "
+          f"{costs_path})")
+    if got.unmeasured_methods:
+        print(f"  costed as the mean of the measured methods: {', '.join(got.unmeasured_methods)}")
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
+    import dataclasses
     import shlex
     import sys
     import time
@@ -60,6 +94,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from rarl_safe.experiments.profiles import PROFILES
     from rarl_safe.experiments.report import build_report
+    from rarl_safe.experiments.stages import PRETRAIN_DIR, REFERENCE_DIR, SCRATCH_DIR
     from rarl_safe.experiments.sweep import SweepInterrupted, SweepOptions, run_sweep
 
     shields = {"on": (True,), "off": (False,), "both": (True, False)}[args.shield]
@@ -72,6 +107,8 @@ def _run(args: argparse.Namespace) -> int:
     options = SweepOptions(
         backend=args.backend, address=args.address, max_cpus=args.workers, retries=args.retries
     )
+    if args.estimate:
+        return _estimate(profile, Path(args.costs), args.cores, args.from_scratch)
     out = Path(args.out or f"compare-{profile.name}")
     if (out / "sweep.json").is_file() and owner(out) is None:
         mark(out, "compare")  # a sweep written before the output marker: ours, resumable
@@ -85,13 +122,37 @@ def _run(args: argparse.Namespace) -> int:
         flush=True,
     )
     start = time.monotonic()
+    # the program's name, not argv[0] (a path of this machine), and the arguments main()
+    # parsed (sys.argv is the caller's when main is called with a list)
+    meta = {"profile": profile.name, "command": shlex.join(["rarl-safe", *args.argv])}
+    stage_options = dataclasses.replace(options, learner_module=STAGES_MODULE)
+    scratch = profile.scratch_arm() if args.from_scratch else None
     try:
-        summary = run_sweep(
-            fields, out, options,
-            # the program's name, not argv[0] (a path of this machine), and the arguments
-            # main() parsed (sys.argv is the caller's when main is called with a list)
-            meta={"profile": profile.name, "command": shlex.join(["rarl-safe", *args.argv])},
-        )
+        if profile.pretrain_tasks():
+            print(f"compare: warm start, {len(profile.pretrain_tasks())} pretrain task(s) "
+                  f"into {out / PRETRAIN_DIR}", flush=True)
+            warm = run_sweep([dataclasses.asdict(t) for t in profile.pretrain_tasks()],
+                             out / PRETRAIN_DIR, stage_options, meta=meta)
+            if warm.failed:
+                for failure in warm.failed:
+                    print(f"  FAILED warm start {failure.run_id}; see "
+                          f"{out / PRETRAIN_DIR / 'runs' / failure.run_id / 'worker.log'}",
+                          file=sys.stderr)
+                return 1
+        summary = run_sweep(fields, out, options, meta=meta)
+        if profile.reference_tasks():
+            print(f"compare: sanity reference `{profile.reference_controller}`, "
+                  f"{len(profile.reference_tasks())} evaluation(s) into {out / REFERENCE_DIR}",
+                  flush=True)
+            ref = run_sweep([dataclasses.asdict(t) for t in profile.reference_tasks()],
+                            out / REFERENCE_DIR, stage_options, meta=meta)
+            summary.outcomes.update({f"reference/{k}": v for k, v in ref.outcomes.items()})
+        if scratch is not None:
+            print(f"compare: from-scratch arm, {len(scratch.spec_fields())} runs into "
+                  f"{out / SCRATCH_DIR}", flush=True)
+            cold = run_sweep(scratch.spec_fields(), out / SCRATCH_DIR, options, meta=meta)
+            summary.outcomes.update({f"scratch/{k}": v for k, v in cold.outcomes.items()})
+            build_report(out / SCRATCH_DIR, seed=args.report_seed)
     except SweepInterrupted as err:
         print(f"compare: interrupted ({err}); run the same command again to resume",
               file=sys.stderr)

@@ -29,6 +29,16 @@ driven by all vehicles; seed paper equation numbers in brackets):
 * ``stability_return_var`` (eq. 18): sample variance (ddof 1) of the evaluation mean returns
   over the second half of training (evaluations at ``env_steps >= total_env_steps / 2``); NaN
   with fewer than two such evaluations.
+* ``stability_step_reward_var`` (eq. 18 as the seed defines it): the variance (ddof 1) of the
+  per-agent-step rewards of the *training* episodes in the second half of training (episodes
+  ending at ``env_steps >= total_env_steps / 2``), pooled over those episodes from the running
+  sums each ``train_log`` row carries (``step_reward_n``, ``step_reward_sum``,
+  ``step_reward_sq_sum``); NaN for results without them or with fewer than two steps.
+* ``context_majority_rate``: the share of the final evaluation's labelled agent-steps whose
+  true context is the most frequent one (what always answering that context scores);
+  ``context_recogniser_accuracy``: the dedicated recogniser's (``rarl_safe.risk.context``)
+  accuracy on the same episodes. Both beside ``context_accuracy`` so that a learned head is
+  read against a trivial and a dedicated classifier; NaN when the evaluation lacks them.
 * ``cost_mean``, ``constraint_violation_rate``, ``intervention_rate``, ``mean_speed_mps``,
   ``travel_time_s``: as the evaluation reports them; ``fallback_steps_per_episode``: shield
   fallback vehicle-steps per evaluation episode.
@@ -58,7 +68,8 @@ COUNTS = (
 #: Evaluation fields averaged (unweighted over runs) when runs are pooled.
 AVERAGED = (
     "throughput_veh_per_h", "context_accuracy", "return_final", "convergence_env_steps",
-    "stability_return_var", "cost_mean", "constraint_violation_rate", "intervention_rate",
+    "stability_return_var", "stability_step_reward_var", "context_majority_rate",
+    "context_recogniser_accuracy", "cost_mean", "constraint_violation_rate", "intervention_rate",
     "mean_speed_mps", "travel_time_s",
 )
 
@@ -87,9 +98,12 @@ METRICS: dict[str, MetricInfo] = {
     "mean_speed_mps": MetricInfo("mean speed [m/s]", False),
     "travel_time_s": MetricInfo("travel time [s]", True),
     "context_accuracy": MetricInfo("recognition accuracy", False),
+    "context_majority_rate": MetricInfo("majority-class rate", None),
+    "context_recogniser_accuracy": MetricInfo("dedicated recogniser accuracy", None),
     "return_final": MetricInfo("final return", False),
     "convergence_env_steps": MetricInfo("convergence [env steps]", True),
-    "stability_return_var": MetricInfo("return variance, 2nd half", True),
+    "stability_return_var": MetricInfo("eval. return variance, 2nd half", True),
+    "stability_step_reward_var": MetricInfo("step-reward variance, 2nd half (eq. 18)", True),
 }
 
 
@@ -135,6 +149,30 @@ def stability_return_var(
     return float(np.var(late, ddof=1))
 
 
+def stability_step_reward_var(
+    train_log: Sequence[Mapping[str, Any]], total_env_steps: int
+) -> float:
+    """Variance of the per-agent-step training rewards of the episodes in the last part of
+    training, pooled from each episode's running sums (count, sum, sum of squares)."""
+    n = total = squares = 0.0
+    for row in train_log:
+        if float(row.get("env_steps", 0)) < STABILITY_FROM * total_env_steps:
+            continue
+        got = [_f(row.get(k)) for k in ("step_reward_n", "step_reward_sum", "step_reward_sq_sum")]
+        if not all(math.isfinite(v) for v in got):
+            continue
+        n, total, squares = n + got[0], total + got[1], squares + got[2]
+    if n < 2:
+        return math.nan
+    # max(0, .): the one-pass formula can round a zero variance to a tiny negative number
+    return max(0.0, (squares - total * total / n) / (n - 1.0))
+
+
+def _majority_rate(counts: Any) -> float:
+    c = np.asarray(counts if counts is not None else [], dtype=float)
+    return float(c.max() / c.sum()) if c.size and c.sum() > 0 else math.nan
+
+
 def run_counts(result: Mapping[str, Any]) -> dict[str, float]:
     """The per-run values that tables pool: counts of the final evaluation and the averages."""
     final = final_evaluation(result)
@@ -154,6 +192,10 @@ def run_counts(result: Mapping[str, Any]) -> dict[str, float]:
         "return_final": _f(final["return_mean"]),
         "convergence_env_steps": convergence_env_steps(steps, returns),
         "stability_return_var": stability_return_var(steps, returns, total),
+        "stability_step_reward_var": stability_step_reward_var(result.get("train_log") or [],
+                                                               total),
+        "context_majority_rate": _majority_rate(final.get("context_label_counts")),
+        "context_recogniser_accuracy": _f(final.get("context_recogniser_accuracy")),
         "cost_mean": _f(final["cost_mean"]),
         "constraint_violation_rate": _f(final["constraint_violation_rate"]),
         "intervention_rate": _f(final["intervention_rate"]),

@@ -41,7 +41,7 @@ BASELINES: tuple[str, ...] = ("mappo-l", "macpo", "biac", "mappo")
 TESTED: tuple[str, ...] = (
     "at_fault_collisions_per_episode", "collisions_per_episode", "cost_mean",
     "throughput_veh_per_h", "mean_speed_mps", "context_accuracy", "return_final",
-    "convergence_env_steps", "stability_return_var",
+    "convergence_env_steps", "stability_return_var", "stability_step_reward_var",
 )
 
 

@@ -16,6 +16,7 @@ from types import MappingProxyType
 from typing import Any
 
 from rarl_safe._config import check_field_types
+from rarl_safe.experiments.stages import PretrainTask, ReferenceTask
 
 #: Method ids of contract C2, in the order of ``rarl_safe.learners.METHODS``.
 METHODS: tuple[str, ...] = ("drarl", "rarl-ac", "mappo-l", "macpo", "biac", "mappo")
@@ -77,6 +78,36 @@ class Budget:
             raise ValueError(f"Budget.av_share must be in (0, 1], got {self.av_share!r}")
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """The shared warm-start policy of a profile: one ``rarl-safe pretrain`` per (scenario
+    family, demand) of the grid, which every run of that family fits its method to before RL
+    (``RunSpec.init``; :mod:`rarl_safe.experiments.stages`)."""
+
+    steps: int
+    """Demonstration env steps over all DAgger rounds, in [1, 10^9]."""
+    rounds: int = 3
+    """DAgger rounds (round 0: the expert alone), in [1, 100]."""
+    expert: str = "idm"
+    """The demonstrating controller: ``idm`` or ``sumo``."""
+    seed: int = 0
+    """Seed of the demonstrations (the same for every run: one shared policy per family)."""
+    episode_s: float = 60.0
+    """Simulated seconds per demonstration episode, in (0, 86 400]."""
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        if not 1 <= self.steps <= MAX_ENV_STEPS:
+            raise ValueError(f"WarmStart.steps must be in [1, {MAX_ENV_STEPS}], got {self.steps}")
+        if not 1 <= self.rounds <= 100:
+            raise ValueError(f"WarmStart.rounds must be in [1, 100], got {self.rounds}")
+        if self.expert not in ("idm", "sumo"):
+            raise ValueError(f"WarmStart.expert must be 'idm' or 'sumo', got {self.expert!r}")
+        if not 0.0 < self.episode_s <= MAX_EPISODE_S:
+            raise ValueError(f"WarmStart.episode_s must be in (0, {MAX_EPISODE_S:.0f}] s, "
+                             f"got {self.episode_s!r}")
+
+
 def _frozen(mapping: Mapping[str, Mapping[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
     return MappingProxyType({k: MappingProxyType(dict(v)) for k, v in mapping.items()})
 
@@ -105,9 +136,22 @@ class Profile:
         default_factory=lambda: MappingProxyType({})
     )
     """Method id -> method config keys to override (e.g. smaller batches for tiny budgets)."""
+    warm_start: WarmStart | None = None
+    """The shared warm-start policy of every run (None: every run from random weights)."""
+    scratch_methods: tuple[str, ...] = ()
+    """Methods of the optional from-scratch arm (``compare --from-scratch``): the same grid
+    and budget from random weights, in ``DIR/scratch``, to show what the warm start changes."""
+    reference_controller: str | None = None
+    """Built-in controller evaluated beside the learned runs (same evaluation seeds and
+    shield settings) as a sanity reference, in ``DIR/reference``; None: none."""
 
     def __post_init__(self) -> None:
         check_field_types(self)
+        if self.scratch_methods:
+            _check_subset("scratch_methods", self.scratch_methods, METHODS)
+        if self.reference_controller not in (None, "idm", "sumo"):
+            raise ValueError("Profile.reference_controller must be None, 'idm' or 'sumo', got "
+                             f"{self.reference_controller!r}")
         _check_subset("methods", self.methods, METHODS)
         _check_subset("scenarios", self.scenarios, SCENARIOS)
         _check_subset("demands", self.demands, DEMANDS)
@@ -132,6 +176,7 @@ class Profile:
         changes: dict[str, Any] = {}
         if methods is not None:
             changes["methods"] = tuple(methods)
+            changes["scratch_methods"] = tuple(m for m in self.scratch_methods if m in methods)
         if scenarios is not None:
             changes["scenarios"] = tuple(scenarios)
         if demands is not None:
@@ -150,6 +195,7 @@ class Profile:
         of the first method.
         """
         budget = dataclasses.asdict(self.budget)
+        inits = {(t.scenario, t.demand): t.init_path() for t in self.pretrain_tasks()}
         out: list[dict[str, Any]] = []
         for seed in range(self.seeds):
             for scenario in self.scenarios:
@@ -167,9 +213,43 @@ class Profile:
                                     "config_overrides": dict(
                                         self.config_overrides.get(method, {})
                                     ),
+                                    # only when warm-started: a C2 RunSpec without
+                                    # ``init`` (the tests' double) still builds the rest
+                                    **({"init": inits[(scenario, demand)]}
+                                       if (scenario, demand) in inits else {}),
                                 }
                             )
         return out
+
+    def pretrain_tasks(self) -> list[PretrainTask]:
+        """The warm-start tasks: one per (scenario, demand) of the grid (none without
+        ``warm_start``)."""
+        ws = self.warm_start
+        if ws is None:
+            return []
+        return [PretrainTask(scenario=s, demand=d, steps=ws.steps, dagger_rounds=ws.rounds,
+                             expert=ws.expert, seed=ws.seed, episode_s=ws.episode_s,
+                             av_share=self.budget.av_share)
+                for s in self.scenarios for d in self.demands]
+
+    def scratch_arm(self) -> Profile | None:
+        """The from-scratch arm: the scratch methods, the same grid and budget, no warm start
+        (None when the profile has no such arm or no warm start to compare with)."""
+        if not self.scratch_methods or self.warm_start is None:
+            return None
+        return dataclasses.replace(self, methods=self.scratch_methods, warm_start=None,
+                                   scratch_methods=(), reference_controller=None)
+
+    def reference_tasks(self) -> list[ReferenceTask]:
+        """The sanity reference: the controller on every (scenario, demand, shield) of the
+        grid, on the runs' evaluation seeds and episodes."""
+        if self.reference_controller is None:
+            return []
+        return [ReferenceTask(scenario=s, demand=d, shield=sh,
+                              eval_episodes=self.budget.eval_episodes,
+                              controller=self.reference_controller,
+                              av_share=self.budget.av_share)
+                for s in self.scenarios for d in self.demands for sh in self.shields]
 
 
 def _check_subset(what: str, values: Sequence[str], allowed: Sequence[str]) -> None:
@@ -181,6 +261,16 @@ def _check_subset(what: str, values: Sequence[str], allowed: Sequence[str]) -> N
     if len(set(values)) != len(values):
         raise ValueError(f"Profile.{what} has duplicates: {list(values)}")
 
+
+#: Training env steps per run of the ``standard`` profile. The issue asks for the plateau
+#: measured in "Learners that drive" (not landed when this was written): until then this is
+#: what fits the 2-core machine with 8 evaluations of 5 x 210-s episodes per run (the
+#: evaluations, 84,000 env steps per run, cost more than this training); set it to the
+#: measured plateau when there is one (``rarl-safe compare --profile standard --estimate``
+#: prints the wall time it then needs).
+STANDARD_ENV_STEPS = 24_000
+#: Evaluations along training of a ``standard`` run (the last one at the end).
+STANDARD_EVALUATIONS = 8
 
 PROFILES: dict[str, Profile] = {
     "smoke": Profile(
@@ -206,6 +296,29 @@ PROFILES: dict[str, Profile] = {
         seeds=2,
         # Exploration and replay warm-up scaled to the budget (the defaults assume 10^5+ steps).
         config_overrides={"drarl": {"learning_starts": 250, "eps_decay_steps": 1000}},
+        # every run from one shared imitation policy per family, so that the tables describe
+        # policies that drive (2,000 RL steps alone leave random ones)
+        warm_start=WarmStart(steps=1500),
+        reference_controller="idm",
+    ),
+    "standard": Profile(
+        name="standard",
+        description="the comparison: every method x shield on/off x 3 families, medium demand, "
+        "5 seeds, every run from one shared warm-start policy per family, 8 evaluations of "
+        "5 episodes (120 s measured after 90 s warm-up)",
+        budget=Budget(total_env_steps=STANDARD_ENV_STEPS,
+                      eval_every_steps=STANDARD_ENV_STEPS // STANDARD_EVALUATIONS,
+                      eval_episodes=5, episode_s=60.0),
+        demands=("medium",),
+        # five: the fewest seeds whose 15 (seed, family) pairs let a paired test survive Holm
+        # over 16 rows (smallest exact p 6e-5); more do not fit 2 cores (docs/compare.md)
+        seeds=5,
+        # DRARL's exploration and replay warm-up scaled to the budget (defaults: 10^5+ steps)
+        config_overrides={"drarl": {"learning_starts": 1000,
+                                    "eps_decay_steps": STANDARD_ENV_STEPS // 2}},
+        warm_start=WarmStart(steps=6000),
+        scratch_methods=("drarl", "rarl-ac", "mappo"),
+        reference_controller="idm",
     ),
     "paper": Profile(
         name="paper",

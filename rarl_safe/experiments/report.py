@@ -8,6 +8,8 @@ atomically:
 * ``DIR/results.csv``: one row per run and metric;
 * ``DIR/tables/table3_overall``, ``table4_per_scenario``, ``table5_macro`` (``.md``, ``.csv``);
 * ``DIR/plots/*.png`` (:mod:`rarl_safe.experiments.plots`);
+* ``DIR/README.md``: the seed's claims with verdicts, what the shield changes, the sanity
+  reference, recognition and stability (:mod:`rarl_safe.experiments.readme`);
 * ``DIR/report.html``: one self-contained page of the tables, the plots and links to any
   clips (:mod:`rarl_safe.experiments.html_report`).
 
@@ -31,6 +33,8 @@ from rarl_safe.experiments.html_report import write_html_report
 from rarl_safe.experiments.metrics import METRICS, pool, run_counts
 from rarl_safe.experiments.paired import iqm_table, paired_comparisons, write_paired_tests
 from rarl_safe.experiments.profiles import REFERENCE_METHOD, REFERENCE_SHIELD
+from rarl_safe.experiments.readme import write_readme
+from rarl_safe.experiments.stages import SCRATCH_DIR
 from rarl_safe.experiments.stats import LEVEL
 from rarl_safe.experiments.sweep import BUDGET_FIELDS
 from rarl_safe.experiments.tables import RunRecord, build_tables, variant_label, write_table
@@ -50,6 +54,7 @@ class ReportSummary:
     missing: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)
     html: Path | None = None
+    readme: Path | None = None
 
 
 def load_results(out_dir: Path) -> dict[str, dict[str, Any]]:
@@ -171,6 +176,11 @@ def build_report(
         summary.tables += write_paired_tests(comparisons, iqms, out_dir / "tables", build_line)
     if plots:
         _write_plots(out_dir, summary, records, results, tables, rng, n_boot)
+    scratch: list[RunRecord] = []
+    if (out_dir / SCRATCH_DIR / "runs").is_dir():
+        scratch = list(_records(load_results(out_dir / SCRATCH_DIR)).values())
+    summary.readme = write_readme(out_dir, list(records.values()), results, scratch=scratch,
+                                  seed=seed, n_boot=n_boot)
     summary.html = write_html_report(out_dir)
     return summary
 

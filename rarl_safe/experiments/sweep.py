@@ -106,9 +106,10 @@ def available_cpus() -> int:
 
 def _check_budgets(runs_dir: Path, specs: Sequence[Any]) -> None:
     # Mixing budgets in one directory would make the tables compare unlike runs.
-    wanted = {f: getattr(specs[0], f) for f in BUDGET_FIELDS}
+    # getattr with a default: the stage tasks (experiments.stages) lack some budget fields
+    wanted = {f: getattr(specs[0], f, None) for f in BUDGET_FIELDS}
     for spec in specs:
-        got = {f: getattr(spec, f) for f in BUDGET_FIELDS}
+        got = {f: getattr(spec, f, None) for f in BUDGET_FIELDS}
         if got != wanted:
             raise ValueError(f"runs of one sweep must share a budget: {got} != {wanted}")
     for result in sorted(runs_dir.glob(f"*/{RESULT_NAME}")):
@@ -366,7 +367,8 @@ def _run_ray(
     def submit(spec: Any, attempt: int) -> None:
         run_id = spec.run_id()
         ref = task.options(num_cpus=spec.n_workers, name=f"run {run_id}").remote(
-            options.learner_module, spec, str(runs_dir / run_id), attempt
+            # absolute: a Ray worker's working directory is not the driver's
+            options.learner_module, spec, str((runs_dir / run_id).absolute()), attempt
         )
         inflight[ref] = (spec, attempt, time.monotonic())
         progress.running[run_id] = 0.0

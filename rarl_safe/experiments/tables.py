@@ -43,11 +43,14 @@ SAFETY = (
 )
 EFFICIENCY = (
     "throughput_veh_per_h", "mean_speed_mps", "travel_time_s", "context_accuracy",
+    "context_majority_rate", "context_recogniser_accuracy",
     "return_final", "convergence_env_steps", "convergence_ratio", "stability_return_var",
+    "stability_step_reward_var",
 )
 PER_SCENARIO = (
     "collisions_per_episode", "at_fault_collisions_per_episode", "collisions_per_mvkm",
     "cost_mean", "intervention_rate", "throughput_veh_per_h", "context_accuracy",
+    "context_majority_rate", "context_recogniser_accuracy",
     "return_final", "reduction_collisions_per_episode",
 )
 

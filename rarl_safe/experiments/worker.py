@@ -65,6 +65,14 @@ def _limit_threads(n_threads: int) -> None:
         sys.modules["torch"].set_num_threads(n_threads)
 
 
+def _enter_sweep_dir(run_dir: Path) -> Path:
+    # A run's RunSpec.init (its warm-start policy) is relative to the sweep directory
+    # (experiments.stages), so that run ids name no path of this machine: work from there.
+    path = run_dir.resolve()
+    os.chdir(path.parents[1])
+    return path
+
+
 def _terminate(signum: int, _frame: Any) -> None:
     # SystemExit unwinds train_run's finally blocks (SUMO closed, rollout workers stopped).
     raise SystemExit(128 + signum)
@@ -86,7 +94,7 @@ def child_main(
     _die_with_parent()
     if os.getppid() != parent:  # the sweep died before the death signal was armed
         os._exit(1)
-    path = Path(run_dir)
+    path = _enter_sweep_dir(Path(run_dir))
     _redirect_output(path)
     run_id = spec.run_id()
     print(f"=== {time.strftime('%Y-%m-%dT%H:%M:%S')} run {run_id}, attempt {attempt}", flush=True)
@@ -119,7 +127,7 @@ def child_main(
 
 def ray_entry(learner_module: str, spec: Any, run_dir: str, attempt: int) -> dict[str, Any]:
     """Body of the Ray task: train one run in this (fresh) worker and return its result."""
-    path = Path(run_dir)
+    path = _enter_sweep_dir(Path(run_dir))
     _redirect_output(path)
     print(f"=== {time.strftime('%Y-%m-%dT%H:%M:%S')} run {spec.run_id()}, attempt {attempt} (ray)")
     _, train_run = load_learner(learner_module)

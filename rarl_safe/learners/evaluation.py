@@ -22,6 +22,10 @@ Metrics (one dict per evaluation; docs/learners/index.md):
   costs count over the whole episode (every crash counts);
 * ``per_episode``: the per-episode values of the keys above (same seeds for every policy);
 * ``context_accuracy``: the context head's accuracy on the labelled agent-steps;
+  ``context_label_counts``: those steps per true context (the majority-class rate is their
+  maximum over their sum); ``context_recogniser_accuracy``: the dedicated recogniser's
+  (:class:`rarl_safe.risk.context.ContextRecogniser`, fed the scene every step) accuracy on
+  the scene's labelled (controlled) vehicle-steps of the same episodes (SUMO only);
 * ``intervention_rate``: share of agent-steps the shield changed; ``fallback_steps``:
   agent-steps on the shield's fallback;
 * ``deadlock_s``: seconds the network stood still (mean speed below 0.1 m/s for 60 s or
@@ -37,6 +41,10 @@ import numpy as np
 
 from rarl_safe.learners.base import Algorithm
 from rarl_safe.learners.rollout import Collector, scenario_env
+from rarl_safe.risk.context import ContextRecogniser
+from rarl_safe.risk.context_features import CONTEXT_NAMES
+
+N_CONTEXTS = len(CONTEXT_NAMES)
 
 
 def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
@@ -58,6 +66,8 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
     throughput: list[float] = []
     alive_s: list[float] = []
     deadlock_s, stuck = 0.0, 0
+    label_counts = np.zeros(N_CONTEXTS, dtype=np.int64)
+    rec_ok = rec_n = 0
     inner = scenario_env(env)
     seed_list = list(seeds) if seeds is not None else [seed_base + k for k in range(episodes)]
     per_episode: dict[str, list[float]] = {"seed": [], "collisions_total": [],
@@ -76,6 +86,7 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
             judge = FaultJudge()
             seen = 0
             steps_alive: dict[str, int] = {}
+            recogniser = ContextRecogniser(dt_s=inner.world.dt) if inner is not None else None
 
             def act(batch: Any) -> Any:
                 return algo.act(batch, deterministic=True)
@@ -85,6 +96,11 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
                 if inner is not None and inner.world.scene is not None:
                     sc = inner.world.scene
                     judge.observe(sc)
+                    if recogniser is not None and len(sc.ids):
+                        true = np.asarray(sc.context, dtype=np.int64)
+                        said = np.argmax(recogniser.update(sc), axis=1)
+                        rec_ok += int((said[true >= 0] == true[true >= 0]).sum())
+                        rec_n += int((true >= 0).sum())
                     vkm += float(sc.speed_mps.sum()) * inner.world.dt / 1000.0
                     if inner.world.time_s >= warmup_s - 1e-9:
                         ep_speed += float(sc.speed_mps[sc.controlled].sum())
@@ -96,6 +112,7 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
                 if len(agents) and getattr(algo, "predicts_context", True):
                     pred = algo.predict_context(batch)
                     keep = labels >= 0
+                    label_counts += np.bincount(labels[keep], minlength=N_CONTEXTS)[:N_CONTEXTS]
                     ctx_ok += int((pred[keep] == labels[keep]).sum())
                     ctx_n += int(keep.sum())
                 tr, end = col.step(act, 0)
@@ -158,6 +175,8 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
         "mean_speed_mps": speed_sum / speed_n if speed_n else 0.0,
         "travel_time_s": float(np.mean(alive_s)) if alive_s else 0.0,
         "context_accuracy": ctx_ok / ctx_n if ctx_n else float("nan"),
+        "context_label_counts": [int(c) for c in label_counts],
+        "context_recogniser_accuracy": rec_ok / rec_n if rec_n else float("nan"),
         "intervention_rate": intervened / agent_steps if agent_steps else 0.0,
         "warmup_s": warmup_s, "per_episode": per_episode,
         "deadlock_s": deadlock_s, "vehicles_stuck_60s": stuck,

@@ -79,17 +79,23 @@ class EpisodeLog:
     returns: dict[str, float] = field(default_factory=dict)
     costs: dict[str, float] = field(default_factory=dict)
     steps: int = 0
+    #: Running sums of the per-agent-step rewards (count, sum, sum of squares): the seed's
+    #: eq. 18 (variance of per-step rewards over training episodes) without storing them.
+    reward_sums: tuple[int, float, float] = (0, 0.0, 0.0)
 
     def add(self, agent: str, reward: float, cost: float) -> None:
         self.returns[agent] = self.returns.get(agent, 0.0) + reward
         self.costs[agent] = self.costs.get(agent, 0.0) + cost
+        n, s, q = self.reward_sums
+        self.reward_sums = (n + 1, s + reward, q + reward * reward)
 
     def summary(self, cost_limit: float) -> dict[str, float]:
         r = np.array(list(self.returns.values()) or [0.0])
         c = np.array(list(self.costs.values()) or [0.0])
         return {"return_mean": float(r.mean()), "cost_mean": float(c.mean()),
                 "violation_rate": float(np.mean(c > cost_limit)), "agents": float(len(r)),
-                "steps": float(self.steps)}
+                "steps": float(self.steps), "step_reward_n": float(self.reward_sums[0]),
+                "step_reward_sum": self.reward_sums[1], "step_reward_sq_sum": self.reward_sums[2]}
 
 
 class Collector:

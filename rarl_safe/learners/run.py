@@ -314,6 +314,9 @@ class Trainer:
         row = {"env_steps": self.st.env_steps, "episode": self.st.episodes,
                "episode_return_mean": s["return_mean"], "cost_mean": s["cost_mean"],
                "violation_rate": s["violation_rate"], "agents": int(s["agents"]),
+               # per-agent-step reward sums (eq. 18 of the seed: experiments/metrics.py)
+               **{k: s[k] for k in ("step_reward_n", "step_reward_sum", "step_reward_sq_sum")
+                  if k in s},
                # training-episode traffic (whole episode, no warm-up: a learning curve, not
                # the evaluation's metric)
                "collisions_total": coll.get("total"),
