@@ -20,8 +20,11 @@ $(VENV)/.installed: pyproject.toml
 
 # The main job: every method x shield on/off x 3 scenario families, 2 seeds (about 15-20
 # minutes on 2 idle cores); tables and plots under results/quick (docs/results/ holds a run).
+# The quick profile from a shared warm start per family (pretrain runs first, inside compare):
+# tables of policies that drive, and results/quick/README.md on what they can and cannot show.
 demo: setup
-	$(BIN)/rarl-safe compare --profile quick --out results/quick
+	nice -n 10 $(BIN)/rarl-safe compare --profile quick --out results/quick
+	@echo "read results/quick/README.md; the comparison that answers the question: docs/results/standard"
 
 lint: setup
 	$(BIN)/ruff check rarl_safe solvers scenarios tests benchmarks

@@ -16,8 +16,10 @@ For every scenario family (medium demand), in one process and one run:
   wall time on a shared machine).
 
 Written atomically to ``benchmarks/results/compare_cost.json`` (with the load average
-before and after); :func:`rarl_safe.experiments.budget.estimate` turns it into the wall time
-of a profile on N cores, and ``rarl-safe compare --estimate`` prints that.
+before and after), with ``estimates``: :func:`rarl_safe.experiments.budget.estimate` of the
+``quick`` and ``standard`` profiles on 2 idle cores (``rarl-safe compare --profile P
+--estimate`` prints the same for any profile and core count; ``--estimates-only`` recomputes
+them after a profile changed, without measuring again).
 
 Usage: python benchmarks/compare_cost.py [--train-steps 1200] [--pretrain-steps 1200]
        [--methods mappo drarl] [--scenarios ...] [--out benchmarks/results/compare_cost.json]
@@ -97,6 +99,31 @@ def measure_family(scenario: str, methods: list[str], train_steps: int,
             "pretrain_cpu_s_per_step": pretrain_cpu / pretrain_steps, "runs": rows}
 
 
+def estimates(costs: dict[str, Any]) -> dict[str, Any]:
+    """The wall time of the quick (demo) and standard profiles on 2 idle cores."""
+    from rarl_safe.experiments.budget import estimate
+    from rarl_safe.experiments.profiles import PROFILES
+
+    out = {}
+    for name, scratch in (("quick", False), ("standard", False), ("standard", True)):
+        got = estimate(PROFILES[name], costs, cores=2, from_scratch=scratch)
+        out[name + ("_from_scratch" if scratch else "")] = {
+            "runs": got.runs, "tasks": got.tasks, "cpu_h": got.cpu_s / 3600,
+            "wall_h_2_cores": got.wall_s / 3600, "wall_min_2_cores": got.wall_s / 60,
+            "unmeasured_methods": list(got.unmeasured_methods)}
+    return out
+
+
+def per_step_summary(costs: dict[str, Any]) -> dict[str, float]:
+    """Ranges of the per-step costs over every measured row, in CPU-milliseconds."""
+    rows = [r for f in costs["families"] for r in f["runs"]]
+    out = {}
+    for name, key in (("train", "train_cpu_s_per_step"), ("eval", "eval_cpu_s_per_step")):
+        values = [1e3 * float(r[key]) for r in rows]
+        out[f"{name}_ms_min"], out[f"{name}_ms_max"] = min(values), max(values)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
     ap.add_argument("--train-steps", type=int, default=1200)
@@ -104,19 +131,32 @@ def main() -> None:
     ap.add_argument("--methods", nargs="+", default=["mappo", "drarl"])
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/compare_cost.json"))
+    ap.add_argument("--estimates-only", action="store_true",
+                    help="recompute the estimates of --out from its measurements (after a "
+                    "profile changed) without measuring again")
     args = ap.parse_args()
+    if args.estimates_only:
+        from rarl_safe._io import read_json
+
+        costs = read_json(args.out)
+        write_json_atomic(args.out, {**costs, "summary": per_step_summary(costs),
+                                      "estimates": estimates(costs)}, indent=1)
+        print(f"wrote {args.out}")
+        return
     load_before = os.getloadavg()
     start = time.perf_counter()
     startup = startup_cpu_s()
     with tempfile.TemporaryDirectory() as tmp:
         families = [measure_family(s, args.methods, args.train_steps, args.pretrain_steps,
                                    Path(tmp)) for s in args.scenarios]
-    write_json_atomic(args.out, {
+    costs: dict[str, Any] = {
         "benchmark": "compare_cost", "cpu": platform.processor() or platform.machine(),
         "cores": os.cpu_count(), "load_before": load_before, "load_after": os.getloadavg(),
         "wall_s": time.perf_counter() - start, "train_steps": args.train_steps,
         "startup_cpu_s": startup, "families": families,
-    }, indent=1)
+    }
+    write_json_atomic(args.out, {**costs, "summary": per_step_summary(costs),
+                                      "estimates": estimates(costs)}, indent=1)
     print(f"wrote {args.out}")
 
 

@@ -288,9 +288,11 @@ PROFILES: dict[str, Profile] = {
     ),
     "quick": Profile(
         name="quick",
-        description="every method x shield on/off x 3 families, medium demand, under 30 min "
-        "on 2 cores (budgets far too small for conclusions about the methods)",
-        budget=Budget(total_env_steps=2000, eval_every_steps=1000, eval_episodes=1, episode_s=60.0),
+        description="the demo: every method x shield on/off x 3 families, medium demand, from "
+        "a shared warm start, under 20 min on 2 cores (far too small for conclusions)",
+        # one evaluation, at the end: an evaluation episode (90 s warm-up + 120 s) costs more
+        # than the whole training, and the 20-minute limit of `make demo` leaves room for one
+        budget=Budget(total_env_steps=2000, eval_every_steps=2000, eval_episodes=1, episode_s=60.0),
         demands=("medium",),
         # two seeds: the smallest number that gives a (wide) bootstrap interval
         seeds=2,
