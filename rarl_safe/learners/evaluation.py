@@ -49,10 +49,12 @@ N_CONTEXTS = len(CONTEXT_NAMES)
 
 def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
              cost_limit: float, learn_from: str, warmup_s: float = 0.0,
-             seeds: list[int] | None = None) -> dict[str, Any]:
+             seeds: list[int] | None = None, recognise: bool = True) -> dict[str, Any]:
     """Run ``episodes`` evaluation episodes of ``algo`` (a learner or an
     :class:`~rarl_safe.learners.expert.ExpertPolicy`) on ``env`` (closed afterwards), episode
-    ``k`` on seed ``seeds[k]`` (default ``seed_base + k``)."""
+    ``k`` on seed ``seeds[k]`` (default ``seed_base + k``). ``recognise``: also score the
+    dedicated context recogniser (about 0.9 ms per step, measured on the medium highway with
+    ~50 vehicles: worth it for the evaluation whose figures are reported, not for every one)."""
     from rarl_safe.shielded_sumo.closed_loop import FaultJudge
     from scenarios.drivers import is_av_type
 
@@ -86,7 +88,8 @@ def evaluate(algo: Algorithm | Any, env: Any, *, episodes: int, seed_base: int,
             judge = FaultJudge()
             seen = 0
             steps_alive: dict[str, int] = {}
-            recogniser = ContextRecogniser(dt_s=inner.world.dt) if inner is not None else None
+            recogniser = ContextRecogniser(dt_s=inner.world.dt) if (
+                inner is not None and recognise) else None
 
             def act(batch: Any) -> Any:
                 return algo.act(batch, deterministic=True)

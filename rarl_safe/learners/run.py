@@ -343,7 +343,9 @@ class Trainer:
             self.spec.eval_warmup_s
         ev = evaluate(self.algo, env, episodes=self.spec.eval_episodes,
                       seed_base=self.spec.eval_seed_base, cost_limit=self.config.cost_limit,
-                      learn_from=self.config.learn_from, warmup_s=warmup)
+                      learn_from=self.config.learn_from, warmup_s=warmup,
+                      # the recogniser's accuracy is reported from the final evaluation only
+                      recognise=self.st.env_steps >= self.spec.total_env_steps)
         ev = {"env_steps": self.st.env_steps, **{k: _finite(v) for k, v in ev.items()}}
         self.st.evaluations.append(ev)
         w = self.writer()

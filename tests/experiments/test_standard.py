@@ -79,7 +79,7 @@ def test_stage_tasks_are_built_from_their_fields_and_named_stably() -> None:
     assert ref.run_id().startswith("idm__roundabout-v0__medium__shield__")
     assert task.run_id() == PretrainTask("roundabout-v0", "medium", 100).run_id()
     assert task.run_id() != PretrainTask("roundabout-v0", "medium", 200).run_id()
-    with pytest.raises(ValueError, match="WarmStart.expert"):
+    with pytest.raises(ValueError, match=r"WarmStart\.expert"):
         WarmStart(steps=10, expert="careless")
 
 
