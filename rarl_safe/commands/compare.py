@@ -161,7 +161,7 @@ def _run(args: argparse.Namespace) -> int:
     print(
         f"compare: {summary.count('done')} runs trained, {summary.count('skipped')} already "
         f"finished, {len(summary.failed)} failed, wall {time.monotonic() - start:.0f} s; "
-        f"tables in {out / 'tables'}, plots in {out / 'plots'}"
+        f"tables in {out / 'tables'}, plots in {out / 'plots'}, findings in {out / 'README.md'}"
     )
     for failure in summary.failed:
         print(f"  FAILED {failure.run_id} after {failure.attempts} attempt(s); see "

@@ -47,7 +47,8 @@ def _run(args: argparse.Namespace) -> int:
         reference=(args.reference, args.reference_shield == "on"),
     )
     print(f"report: {summary.runs} finished runs -> {out / 'results.csv'}")
-    for path in [*summary.tables, *summary.plots, *([summary.html] if summary.html else [])]:
+    for path in [*summary.tables, *summary.plots, *([summary.html] if summary.html else []),
+                 *([summary.readme] if summary.readme else [])]:
         print(f"  {path}")
     if summary.failed:
         print(f"  {len(summary.failed)} failed run(s) not in the figures: see failures.json")
