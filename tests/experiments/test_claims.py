@@ -131,3 +131,17 @@ def test_readme_states_verdicts_and_what_the_run_can_conclude(tmp_path: Path) ->
     # one family), in the "What came out" table
     line = next(ln for ln in text.splitlines() if ln.startswith("| drarl | -5"))
     assert line
+
+
+def test_readme_compares_the_warm_start_with_the_scratch_arm(tmp_path: Path) -> None:
+    warm = [_record("mappo", s, 2.0) for s in range(3)]
+    cold = [_record("mappo", s, 5.0) for s in range(3)]
+    results = {r.run_id: {"spec": {"total_env_steps": 100, "eval_every_steps": 50,
+                                   "eval_episodes": 1}, "git_revision": "abc", "wall_s": 1.0}
+               for r in warm}
+    text = write_readme(tmp_path, warm, results, scratch=cold, n_boot=200).read_text()
+    assert "## What the warm start changes" in text
+    # warm minus scratch: collisions per episode 2 - 5 = -3 in every seed
+    section = text.split("## What the warm start changes", 1)[1]
+    row = next(ln for ln in section.splitlines() if ln.startswith("| mappo + shield | "))
+    assert row.split(" | ")[2] == "-3 [-3, -3]"  # after the variant and the return
