@@ -15,8 +15,10 @@ claimed range the lower end; for "lower reward variance" 0):
 * *reproduced*: the whole interval lies at or beyond ``c`` (``low >= c``; for ``c = 0``:
   ``low > 0``);
 * *refuted*: the whole interval lies short of ``c`` (``high < c``);
-* *inconclusive*: otherwise, and whenever there is no interval (fewer than two seeds, a
-  reference of 0, a metric the runs lack).
+* *inconclusive*: otherwise, and whenever there is no interval (a reference of 0, a metric
+  the runs lack) or fewer than :data:`MIN_SEEDS` seeds behind it: a percentile bootstrap over
+  two or three seeds is far narrower than the uncertainty it should show, so it decides
+  nothing.
 
 So a claim is reproduced only when the data exclude every effect smaller than the claimed one,
 and refuted when they exclude the claimed effect; an interval spanning ``c`` decides nothing.
@@ -35,6 +37,9 @@ from rarl_safe.experiments.stats import Estimate, bootstrap_paired, reduction
 from rarl_safe.experiments.tables import GroupedSeeds, RunRecord, macro_values, seed_values
 
 REPRODUCED, REFUTED, INCONCLUSIVE = "reproduced", "refuted", "inconclusive"
+#: Fewest training seeds behind an interval for a verdict other than inconclusive (the
+#: standard profile's count).
+MIN_SEEDS = 5
 
 
 @dataclass(frozen=True)
@@ -97,7 +102,7 @@ class ClaimResult:
 
 def verdict(effect: Estimate, claimed: float) -> str:
     """The rule of the module docstring."""
-    if not (math.isfinite(effect.low) and math.isfinite(effect.high)):
+    if not (math.isfinite(effect.low) and math.isfinite(effect.high)) or effect.n < MIN_SEEDS:
         return INCONCLUSIVE
     if effect.low > claimed or (claimed != 0.0 and effect.low >= claimed):
         return REPRODUCED

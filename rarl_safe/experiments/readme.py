@@ -26,7 +26,12 @@ from typing import Any
 import numpy as np
 
 from rarl_safe.experiments._io import read_json, write_text_atomic
-from rarl_safe.experiments.claims import check_claims, claims_markdown, verdict_counts
+from rarl_safe.experiments.claims import (
+    MIN_SEEDS,
+    check_claims,
+    claims_markdown,
+    verdict_counts,
+)
 from rarl_safe.experiments.inference import EXACT_MAX_PATTERNS
 from rarl_safe.experiments.metrics import METRICS, run_metrics
 from rarl_safe.experiments.paired import ALPHA, BASELINES, RARL_METHODS
@@ -239,7 +244,8 @@ def write_readme(out_dir: Path, records: Sequence[RunRecord], results: Mapping[s
               "Bi-AC, MAPPO) with the same shield setting, paired by seed; positive = the "
               "claimed direction. Verdict: **reproduced** when the whole 95 % interval lies at "
               "or beyond the claimed effect, **refuted** when it lies wholly short of it, "
-              "**inconclusive** otherwise (rule: `rarl_safe/experiments/claims.py`). "
+              f"**inconclusive** otherwise and with fewer than {MIN_SEEDS} seeds (rule: "
+              "`rarl_safe/experiments/claims.py`). "
               f"Rows: {counts['reproduced']} reproduced, {counts['refuted']} refuted, "
               f"{counts['inconclusive']} inconclusive.", "", *claims_markdown(claims), ""]
     lines += _shield_effects(records, rng, n_boot)

@@ -73,26 +73,29 @@ def test_inconclusive_when_the_interval_spans_the_claim() -> None:
     assert r.verdict == INCONCLUSIVE
 
 
-def test_one_seed_or_a_zero_baseline_decides_nothing() -> None:
+def test_few_seeds_or_a_zero_baseline_decide_nothing() -> None:
     assert _only(_grid([1.0], [10.0])).verdict == INCONCLUSIVE  # no interval
+    # four seeds, all 90 % fewer: a (degenerate) interval beyond the claim, but too few seeds
+    few = _only(_grid([1.0] * 4, [10.0] * 4))
+    assert few.effect.low == pytest.approx(0.9) and few.verdict == INCONCLUSIVE
     r = _only(_grid([0.0, 0.0], [0.0, 0.0]))
     assert math.isnan(r.effect.value) and r.verdict == INCONCLUSIVE
 
 
 def test_baselines_are_averaged_per_seed_and_claims_read_their_family() -> None:
     # baselines 8, 10, 12, 14 -> mean 11; drarl 5.5 -> 50 % fewer; another family is ignored
-    records = [_record("drarl", s, 5.5) for s in range(3)]
+    records = [_record("drarl", s, 5.5) for s in range(5)]
     records += [_record(b, s, c) for b, c in zip(BASELINES, (8.0, 10.0, 12.0, 14.0),
-                                                 strict=True) for s in range(3)]
-    records += [_record("drarl", s, 100.0, scenario="roundabout-v0") for s in range(3)]
+                                                 strict=True) for s in range(5)]
+    records += [_record("drarl", s, 100.0, scenario="roundabout-v0") for s in range(5)]
     r = _only(records)
     assert r.effect.value == pytest.approx(0.5)
 
 
 def test_higher_claims_read_as_increases_over_the_macro_average() -> None:
     thr = next(c for c in CLAIMS if c.key == "throughput")
-    records = [_record("drarl", s, 1.0, throughput=1300.0) for s in range(3)]
-    records += [_record(b, s, 1.0, throughput=1000.0) for b in BASELINES for s in range(3)]
+    records = [_record("drarl", s, 1.0, throughput=1300.0) for s in range(5)]
+    records += [_record(b, s, 1.0, throughput=1000.0) for b in BASELINES for s in range(5)]
     r = _only(records, thr)
     assert r.effect.value == pytest.approx(0.3)  # +30 % >= +18 %
     assert r.verdict == REPRODUCED
@@ -104,6 +107,7 @@ def test_higher_claims_read_as_increases_over_the_macro_average() -> None:
     (0.01, 0.5, 0.0, REPRODUCED),
     (-0.5, -0.01, 0.0, REFUTED),
     (math.nan, math.nan, 0.3, INCONCLUSIVE),
+    (0.5, 0.6, 0.3, REPRODUCED),
 ])
 def test_verdict_rule(low: float, high: float, claimed: float, expected: str) -> None:
     assert verdict(Estimate(0.0, low, high, 5), claimed) == expected
