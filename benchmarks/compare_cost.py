@@ -138,9 +138,9 @@ def main() -> None:
     if args.estimates_only:
         from rarl_safe._io import read_json
 
-        costs = read_json(args.out)
-        write_json_atomic(args.out, {**costs, "summary": per_step_summary(costs),
-                                      "estimates": estimates(costs)}, indent=1)
+        stored: dict[str, Any] = read_json(args.out)
+        write_json_atomic(args.out, {**stored, "summary": per_step_summary(stored),
+                                      "estimates": estimates(stored)}, indent=1)
         print(f"wrote {args.out}")
         return
     load_before = os.getloadavg()
