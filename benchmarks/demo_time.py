@@ -9,6 +9,7 @@ sweep keeps every core busy with independent runs). ``--scenarios`` narrows the 
 families (a third of the demo per family: the grid, the warm starts and the references all
 scale with the families); ``scaled_cpu_s`` scales the measured CPU back to the three families.
 
+An interrupted demo (exit 130) still writes the file, with the runs finished so far.
 Writes ``--json`` (default ``benchmarks/results/demo_time.json``) atomically. The demo's own
 output (OUT) is not a result: do not commit it.
 
@@ -48,12 +49,16 @@ def main() -> None:
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    finished = {part: len(list((args.out / part).glob("runs/*/result.json")))
+                for part in (".", "pretrain", "reference")}
     scale = len(PROFILES["quick"].scenarios) / len(families)
     cores = os.cpu_count() or 1
     write_json_atomic(args.json, {
         "benchmark": "demo_time", "returncode": rc, "families": families,
         "command": " ".join(["rarl-safe", *command[command.index("compare"):]]).replace(
             str(args.out), "OUT"),
+        "finished_runs": finished["."], "finished_pretrain": finished["pretrain"],
+        "finished_reference": finished["reference"],
         "nice": args.nice, "cores": cores, "wall_s": wall, "cpu_s": cpu,
         "scaled_cpu_s": cpu * scale, "idle_wall_min_estimate": cpu * scale / cores / 60,
         "load_before": load_before, "load_after": os.getloadavg(),
