@@ -59,7 +59,8 @@ def test_a_changed_benchmark_result_is_caught(tmp_path: Path) -> None:
     for rel in ("docs/wrappers.md", "docs/compare.md", f"{results}/shield_controllers.json",
                 f"{results}/shield_highway_env.json",
                 f"{results}/shield_highway_env_junctions.json",
-                f"{results}/train_throughput.json", f"{results}/compare_cost.json"):
+                f"{results}/train_throughput.json", f"{results}/compare_cost.json",
+                f"{results}/demo_time.json"):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, tmp_path / rel)
     assert t.run(tmp_path, check=True) == []
