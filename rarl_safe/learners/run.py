@@ -316,6 +316,9 @@ class Trainer:
         row = {"env_steps": self.st.env_steps, "episode": self.st.episodes,
                "episode_return_mean": s["return_mean"], "cost_mean": s["cost_mean"],
                "violation_rate": s["violation_rate"], "agents": int(s["agents"]),
+               # per-agent-step reward sums (eq. 18 of the seed: experiments/metrics.py)
+               **{k: s[k] for k in ("step_reward_n", "step_reward_sum", "step_reward_sq_sum")
+                  if k in s},
                # training-episode traffic (whole episode, no warm-up: a learning curve, not
                # the evaluation's metric)
                "collisions_total": coll.get("total"),
@@ -342,7 +345,9 @@ class Trainer:
             self.spec.eval_warmup_s
         ev = evaluate(self.algo, env, episodes=self.spec.eval_episodes,
                       seed_base=self.spec.eval_seed_base, cost_limit=self.config.cost_limit,
-                      learn_from=self.config.learn_from, warmup_s=warmup)
+                      learn_from=self.config.learn_from, warmup_s=warmup,
+                      # the recogniser's accuracy is reported from the final evaluation only
+                      recognise=self.st.env_steps >= self.spec.total_env_steps)
         ev = {"env_steps": self.st.env_steps, **{k: _finite(v) for k, v in ev.items()}}
         self.st.evaluations.append(ev)
         w = self.writer()
