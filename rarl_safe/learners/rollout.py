@@ -153,6 +153,11 @@ class Collector:
                 agents = [names.get(int(k), str(int(k))) for k in uniq[order]]
                 log.returns = dict(zip(agents, sums[0].tolist(), strict=True))
                 log.costs = dict(zip(agents, sums[1].tolist(), strict=True))
+                total = square = 0.0  # in step order, as EpisodeLog.add accumulates them
+                for x in np.concatenate([r for _, r, _ in self._log_steps]).tolist():
+                    total += x
+                    square += x * x
+                log.reward_sums = (len(keys), total, square)
             self._log_cache = log
         return self._log_cache
 
@@ -206,7 +211,8 @@ class Collector:
         context = np.array([int(i.get("context", -1)) for i in info], dtype=np.int64)
         key = self._key
         keys = np.array([key(a) for a in agents], dtype=np.int64)
-        order = self._odo[self._odo_rows(keys)]
+        rows = self._odo_rows(keys)  # first: it may grow (replace) the odometer array
+        order = self._odo[rows]
         return agents, AgentBatch(obs, centralised(obs), risk, keys, order,
                                   ids=tuple(agents)), context
 
@@ -226,7 +232,8 @@ class Collector:
                               env_steps)
         if agents:
             speed = np.maximum(batch.obs[:, 0].astype(np.float64), 0.0)
-            self._odo[self._odo_rows(batch.keys)] += speed * self.spec.dt_s
+            rows = self._odo_rows(batch.keys)  # first: it may replace the array
+            self._odo[rows] += speed * self.spec.dt_s
             self._log_steps.append((batch.keys, tr.rewards, tr.costs))
         self._log_n += 1
         self._log_cache = None

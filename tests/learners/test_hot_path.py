@@ -172,8 +172,9 @@ class TurnoverEnv:
         return obs, rew, term, trunc, infos
 
 
-def test_collector_log_and_odometer_equal_per_step_accumulation() -> None:
-    col = Collector(TurnoverEnv(), np.random.default_rng(0), learn_from="proposed",
+@pytest.mark.parametrize("steps", [40, 400])  # 400: more agents than the odometer's first
+def test_collector_log_and_odometer_equal_per_step_accumulation(steps: int) -> None:
+    col = Collector(TurnoverEnv(steps), np.random.default_rng(0), learn_from="proposed",
                     cost_limit=0.5)
     log, odo = EpisodeLog(), dict[str, float]()
 
