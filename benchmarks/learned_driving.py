@@ -128,7 +128,8 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
                     xs = x[4:]
                 axes[i, j].plot(xs, y, marker="." if len(y) < 15 else None,
                                 color=COLORS.get(r["method"], "k"),
-                                label=f"{r['method']} ({r['steps']} steps)")
+                                ls="-" if r.get("action_base", "none") == "idm" else "--",
+                                label=f"{r['method']} {_variant(r)} ({r['steps']} steps)")
                 axes[i, j].set_title(f"{fam}: {label}", fontsize=8)
         for j, (k, _) in enumerate(keys):
             if k == "mean_speed_mps":
@@ -140,23 +141,31 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     fig.savefig(path, dpi=90)
 
 
+def _variant(r: dict[str, Any]) -> str:
+    """The run's action layout (and a scaled RL learning rate, if any)."""
+    out = str(r.get("action_base", "none"))
+    scale = r.get("rl_lr_scale", 1.0)
+    return out if scale == 1.0 else f"{out}, lr x{scale:g}"
+
+
 def markdown(payload: dict[str, Any]) -> str:
     """The tables of docs/learners/learned_driving.md from a learned_driving.json."""
-    lines = ["| scenario | method | RL steps | at-fault coll./ep. | idm | throughput [veh/h] | "
-             "idm | mean speed [m/s] | idm | cost/agent-ep. | limit |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scenario | method | action base | RL steps | at-fault coll./ep. | idm | "
+             "throughput [veh/h] | idm | mean speed [m/s] | idm | cost/agent-ep. | limit |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in payload["runs"]:
         f, i = r["final"], r["idm"]
-        lines.append(f"| {r['scenario']} | {r['method']} | {r['steps']} | "
+        lines.append(f"| {r['scenario']} | {r['method']} | {_variant(r)} | {r['steps']} | "
                      f"{f['collisions_at_fault']:.1f} | {i['collisions_at_fault']:.1f} | "
                      f"{f['throughput_veh_per_h']:.0f} | {i['throughput_veh_per_h']:.0f} | "
                      f"{f['mean_speed_mps']:.1f} | {i['mean_speed_mps']:.1f} | "
                      f"{f['cost_mean']:.1f} | {r['cost_limit']} |")
-    lines += ["", "| scenario | method | RL steps | target | value | bound | met |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["", "| scenario | method | action base | RL steps | target | value | bound | met |",
+              "|---|---|---|---|---|---|---|---|"]
     for r in payload["runs"]:
         for t in r["targets"]:
-            lines.append(f"| {r['scenario']} | {r['method']} | {r['steps']} | {t['target']} | "
+            lines.append(f"| {r['scenario']} | {r['method']} | {_variant(r)} | {r['steps']} | "
+                         f"{t['target']} | "
                          f"{t['value']:.2f} | {t['bound']:.2f} | "
                          f"{'met' if t['met'] else '**missed**'} |")
     return "\n".join(lines) + "\n"
@@ -172,6 +181,12 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=5)
     ap.add_argument("--scenarios", nargs="*", default=list(FAMILIES))
     ap.add_argument("--methods", nargs="*", default=list(METHODS))
+    ap.add_argument("--action-base", choices=("none", "idm"), default="idm",
+                    help="the methods' action layout (config action_base): 'idm' = corrections "
+                         "to idm's command (residual), 'none' = the command itself")
+    ap.add_argument("--rl-lr-scale", type=float, default=1.0,
+                    help="scale of the actor's and critics' learning rates after the warm "
+                         "start (recorded; 1 = the method's own)")
     ap.add_argument("--idm-only", action="store_true",
                     help="only compute (and cache in RUNS) idm's reference per scenario")
     ap.add_argument("--merge", type=Path, nargs="*", default=None,
@@ -197,7 +212,8 @@ def main() -> None:
     out_json = args.out / "learned_driving.json"
     done: dict[str, Any] = json.loads(out_json.read_text()) if out_json.exists() else {}
     results: list[dict[str, Any]] = done.get("runs", [])
-    have = {(r["scenario"], r["method"], r["steps"]) for r in results}
+    have = {(r["scenario"], r["method"], r["steps"], r.get("action_base", "none"),
+             r.get("rl_lr_scale", 1.0)) for r in results}
     t0 = time.perf_counter()
     for scenario in args.scenarios:
         cache = args.runs / f"idm__{scenario}__{args.eval_episodes}.json"
@@ -214,12 +230,18 @@ def main() -> None:
         idm: dict[str, Any] | None = None
         for method in args.methods:
             steps = args.steps if args.steps is not None else DEFAULT_STEPS[method]
-            if (scenario, method, steps) in have:
+            if (scenario, method, steps, args.action_base, args.rl_lr_scale) in have:
                 continue
+            overrides: dict[str, Any] = {"action_base": args.action_base}
+            if args.rl_lr_scale != 1.0:
+                base_cfg = method_config(RunSpec(method, scenario, "medium", False, 0, 1, 1, 1))
+                for name in ("lr_actor", "lr_critic", "lr"):
+                    if hasattr(base_cfg, name):
+                        overrides[name] = getattr(base_cfg, name) * args.rl_lr_scale
             spec = RunSpec(method=method, scenario=scenario, demand="medium", shield=False,
                            seed=0, total_env_steps=steps, eval_every_steps=steps,
                            eval_episodes=args.eval_episodes, eval_seed_base=EVAL_SEED_BASE,
-                           init=str(pre_dir))
+                           init=str(pre_dir), config_overrides=overrides)
             t1 = time.perf_counter()
             res = train_run(spec, args.runs / spec.run_id())
             ev = _per_episode_means(res["evaluations"][-1])
@@ -227,6 +249,8 @@ def main() -> None:
                 idm = idm_reference(spec, seeds, cache)
             limit = res["config"]["cost_limit"]
             results.append({"scenario": scenario, "method": method, "steps": steps,
+                            "action_base": args.action_base,
+                            "rl_lr_scale": args.rl_lr_scale,
                             "init": "pretrain (idm expert, DAgger)", "wall_s":
                             time.perf_counter() - t1, "cost_limit": limit, "final": ev,
                             "idm": idm, "pretrain_clone": pre["clone"],

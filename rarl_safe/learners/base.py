@@ -103,6 +103,10 @@ class CommonConfig:
     """'proposed' (default): the learner learns from its own proposal, the shield being part
     of the environment, and pays the intervention cost; 'executed': from the shielded action
     that ran (biases an on-policy gradient: docs/learners/index.md, measured)."""
+    action_base: str = "none"
+    """'none' (default): the action is the command itself; 'idm': the action is a correction
+    to the idm controller's command on the same scene (residual policy learning, SUMO only;
+    rarl_safe/learners/residual.py, docs/learners/imitation.md for the measured comparison)."""
     obs_clip: float = 10.0
     """Clip of the normalised observations (in standard deviations)."""
     torch_threads: int = 1
@@ -113,6 +117,8 @@ class CommonConfig:
         if self.learn_from not in ("executed", "proposed"):
             raise ValueError(f"learn_from must be 'executed' or 'proposed', got "
                              f"{self.learn_from!r}")
+        if self.action_base not in ("none", "idm"):
+            raise ValueError(f"action_base must be 'none' or 'idm', got {self.action_base!r}")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
         if self.cost_limit < 0 or self.intervention_cost < 0 or self.context_coef < 0:

@@ -79,13 +79,23 @@ class _Mixed:
     """Round ``k``'s behaviour: expert with probability ``beta^k`` per row, else the clone."""
 
     def __init__(self, expert: ExpertPolicy, clone: Any, p_expert: float,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, base: ExpertPolicy | None = None) -> None:
         self.expert, self.clone, self.p, self.rng = expert, clone, p_expert, rng
+        self.base = base
         self.labels: np.ndarray = np.zeros((0, 2))
+        self.base_labels: np.ndarray = np.zeros((0, 2))
 
     def __call__(self, batch: AgentBatch) -> ActOutput:
         accel, lc = self.expert.label(batch)
         self.labels = np.stack([accel, lc.astype(float)], axis=1)
+        # idm's command at the state: the base of the residual layout (action_base = 'idm')
+        if self.expert.name == "idm":
+            self.base_labels = self.labels
+        elif self.base is not None:
+            b_accel, b_lc = self.base.label(batch)
+            self.base_labels = np.stack([b_accel, b_lc.astype(float)], axis=1)
+        else:
+            self.base_labels = np.full_like(self.labels, np.nan)
         expert_act = self.expert.encode(accel, lc)
         if self.p >= 1.0 or self.clone is None:
             return ActOutput(expert_act)
@@ -112,7 +122,9 @@ def _collect(col: Collector, behaviour: _Mixed, expert: ExpertPolicy, steps: int
                                 lab[:, 0], lab[:, 1].astype(np.int64))),
                             ("rewards", tr.rewards), ("reward_terms", tr.reward_terms),
                             ("costs", tr.costs), ("done", tr.terminated | tr.truncated),
-                            ("context", tr.context)):
+                            ("context", tr.context),
+                            ("base_action", getattr(behaviour, "base_labels", np.full_like(
+                                lab, np.nan)))):
             rows.setdefault(name, []).append(np.asarray(value))
         done_steps += 1
     return done_steps
@@ -149,6 +161,7 @@ def pretrain(spec: PretrainSpec, out_dir: Path) -> dict[str, Any]:
                     action_type="continuous", episode_s=spec.episode_s,
                     av_share=spec.av_share, intervention_cost=0.0)
     expert = ExpertPolicy(spec.expert, env)
+    base = ExpertPolicy("idm", env) if spec.expert == "sumo" else None
     run = RunSpec("mappo", spec.scenario, spec.demand, False, spec.seed, 1, 1, 1)
     clone: Any = None
     rng = np.random.default_rng([spec.seed, 0xDA66E5])
@@ -160,7 +173,7 @@ def pretrain(spec: PretrainSpec, out_dir: Path) -> dict[str, Any]:
     try:
         for k in range(spec.dagger_rounds):
             p_expert = spec.beta ** k
-            behaviour = _Mixed(expert, clone, p_expert, rng)
+            behaviour = _Mixed(expert, clone, p_expert, rng, base)
             n = _collect(col, behaviour, expert, min(per_round, spec.steps - collected),
                          collected, rows)
             collected += n

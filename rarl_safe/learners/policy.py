@@ -81,6 +81,12 @@ class PolicyController:
                                         np.random.default_rng(rng.integers(0, 2**31 - 1)),
                                         shield=False)
         self._keys, self._odometer = {}, {}
+        self._base: Any = None
+        if self.config.action_base == "idm":  # the policy outputs corrections to idm
+            from rarl_safe.controllers.python_models import IdmMobilController
+
+            self._base = IdmMobilController()
+            self._base.reset(world, np.random.default_rng(rng.integers(0, 2**31 - 1)))
 
     def __call__(self, scene: Any) -> tuple[np.ndarray, np.ndarray]:
         if self._world is None:
@@ -103,13 +109,18 @@ class PolicyController:
                            ids=ids)
         act = np.asarray(self.algo.act(batch, deterministic=True).actions)
         if act.ndim == 2:
-            accel[ego], lc[ego] = act[:, 0], np.where(act[:, 1] > 0.5, 1,
-                                                      np.where(act[:, 1] < -0.5, -1, 0))
+            a_cmd, lc_val = act[:, 0], act[:, 1].astype(float)
         else:
             from scenarios.env import DEFAULT_ACCEL_LEVELS_MPS2
 
             levels = np.asarray(DEFAULT_ACCEL_LEVELS_MPS2)
-            accel[ego], lc[ego] = levels[act // 3], act % 3 - 1
+            a_cmd, lc_val = levels[act // 3], (act % 3 - 1).astype(float)
+        if self._base is not None:  # residual layout (rarl_safe/learners/residual.py)
+            b_accel, b_lc = self._base(scene)
+            a_cmd = np.clip(b_accel[ego] + a_cmd, -6.0, 3.0)
+            lc_val = b_lc[ego] + lc_val
+        accel[ego] = a_cmd
+        lc[ego] = np.where(lc_val > 0.5, 1, np.where(lc_val < -0.5, -1, 0))
         return accel, lc
 
 
@@ -156,7 +167,9 @@ def evaluate_run(run_dir: Path, *, scenario: str | None = None, demand: str | No
                            "shield": spec.shield, "seeds": seed_list, "episode_s": ep_s,
                            "warmup_s": warmup, "cost_limit": config.cost_limit}
     for name in ("policy", "idm"):
-        env = make_run_env(spec, config, seed_list[0], ep_s)
+        # idm commands absolutely: its env never takes residual actions
+        env = make_run_env(spec, config if name == "policy" else dc.replace(
+            config, action_base="none"), seed_list[0], ep_s)
         who: Any = algo
         if name == "idm":
             who = ExpertPolicy("optimal" if spec.scenario == TOY_SCENARIO else "idm", env)

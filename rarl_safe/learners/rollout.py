@@ -31,16 +31,28 @@ ActFn = Callable[[AgentBatch], ActOutput]
 
 
 def build_env(scenario: str, *, demand: str, seed: int, shield: bool, action_type: str,
-              episode_s: float, av_share: float, intervention_cost: float) -> Any:
+              episode_s: float, av_share: float, intervention_cost: float,
+              action_base: str = "none") -> Any:
+    """The run's environment; ``action_base="idm"``: actions are corrections to idm's
+    command (:class:`~rarl_safe.learners.residual.ResidualEnv`)."""
     from rarl_safe.learners.toy import TOY_SCENARIO, ToyConstrainedEnv
 
     if scenario == TOY_SCENARIO:
+        if action_base != "none":
+            raise ValueError(f"action_base {action_base!r} needs a SUMO scenario; the toy task "
+                             "has no idm base controller")
         return ToyConstrainedEnv(seed=seed, action_type=action_type)
     from rarl_safe.wrappers import make_env
 
-    return make_env(scenario, demand=demand, seed=seed, shield=shield,
-                    intervention_cost=intervention_cost, action_type=action_type,
-                    episode_s=episode_s, av_share=av_share)
+    env = make_env(scenario, demand=demand, seed=seed, shield=shield,
+                   intervention_cost=intervention_cost,
+                   action_type="continuous" if action_base == "idm" else action_type,
+                   episode_s=episode_s, av_share=av_share)
+    if action_base == "idm":
+        from rarl_safe.learners.residual import ResidualEnv
+
+        return ResidualEnv(env, action_type)
+    return env
 
 
 def env_spec_of(env: Any) -> EnvSpec:

@@ -138,7 +138,8 @@ def make_run_env(spec: RunSpec, config: Any, seed: int, episode_s: float | None 
     return build_env(spec.scenario, demand=spec.demand, seed=seed, shield=spec.shield,
                      action_type=cls.action_type,
                      episode_s=spec.episode_s if episode_s is None else episode_s,
-                     av_share=spec.av_share, intervention_cost=config.intervention_cost)
+                     av_share=spec.av_share, intervention_cost=config.intervention_cost,
+                     action_base=config.action_base)
 
 
 # ---------------------------------------------------------------------- files

@@ -62,16 +62,42 @@ class Demos:
     costs: np.ndarray
     done: np.ndarray
     context: np.ndarray
+    base_action: np.ndarray | None = None
+    """(R, 2) idm's command at the row's state (the base of ``action_base = 'idm'``; NaN where
+    there is none, e.g. the toy task); None in demonstrations written before it existed."""
 
     def save(self, path: Path) -> None:
         tmp = path.with_name(f".{path.name}.tmp.npz")
-        np.savez_compressed(tmp, **self.__dict__)
+        np.savez_compressed(tmp, **{k: v for k, v in self.__dict__.items() if v is not None})
         tmp.replace(path)
 
     @classmethod
     def load(cls, path: Path) -> Demos:
         with np.load(path) as f:
-            return cls(**{k: f[k] for k in cls.__dataclass_fields__})
+            return cls(**{k: f[k] for k in cls.__dataclass_fields__ if k in f.files})
+
+    def policy_actions(self, action_base: str) -> tuple[np.ndarray, np.ndarray]:
+        """The labels in a method's action layout: the expert's command (``'none'``) or its
+        correction to idm's command (``'idm'``, :mod:`rarl_safe.learners.residual`);
+        continuous (R, 2) and discrete (R,) (the largest acceleration level not above)."""
+        if action_base == "none":
+            return self.action, self.action_discrete
+        from rarl_safe.learners.residual import residual_target
+
+        if self.base_action is None or not np.isfinite(self.base_action).all():
+            raise ValueError("these demonstrations hold no idm base action (written before "
+                             "action_base existed, or the toy task): rerun `rarl-safe "
+                             "pretrain` to train with action_base = 'idm'")
+        res = residual_target(self.action, self.base_action)
+        from scenarios.env import DEFAULT_ACCEL_LEVELS_MPS2
+
+        levels = np.asarray(DEFAULT_ACCEL_LEVELS_MPS2)
+        below = levels[None, :] <= res[:, :1] + 1e-9
+        level = np.where(below.any(axis=1),
+                         np.where(below, np.arange(len(levels))[None, :], -1).max(axis=1),
+                         int(np.argmin(levels)))
+        lc = np.clip(np.rint(res[:, 1]), -1, 1).astype(np.int64)
+        return res, (3 * level + lc + 1).astype(np.int64)
 
     def states(self) -> np.ndarray:
         """Centralised states ``[own obs, mean obs of the step's rows]``."""
@@ -169,7 +195,8 @@ def warm_start(algo: Algorithm, d: Demos, *, epochs: int = 20) -> dict[str, floa
     if isinstance(algo, DRARL):
         algo.obs_norm.update(d.obs)
         s = algo.augmented(d.obs, d.risk)
-        a = torch.from_numpy(d.action_discrete.astype(np.int64))
+        a_disc = d.policy_actions(c.action_base)[1]
+        a = torch.from_numpy(a_disc.astype(np.int64))
         g = d.returns(risk_weighted_reward(r_eff, r_safe, c.eta(d.risk)), c.gamma)
         y = torch.from_numpy(g.astype(np.float32))
 
@@ -183,7 +210,7 @@ def warm_start(algo: Algorithm, d: Demos, *, epochs: int = 20) -> dict[str, floa
         algo.q_target.load_state_dict(algo.q.state_dict())
         with torch.no_grad():
             greedy = algo.q(s)[0].argmax(-1).numpy()
-        out["greedy_match"] = float(np.mean(greedy == d.action_discrete))
+        out["greedy_match"] = float(np.mean(greedy == a_disc))
         return out
     assert isinstance(algo, OnPolicyBase)
     algo.obs_norm.update(d.obs)
@@ -191,11 +218,12 @@ def warm_start(algo: Algorithm, d: Demos, *, epochs: int = 20) -> dict[str, floa
     algo.state_norm.update(st_raw)
     obs = torch.from_numpy(algo.obs_norm(d.obs))
     st = torch.from_numpy(algo.state_norm(st_raw))
+    act_c, act_d = d.policy_actions(c.action_base)
     if algo.continuous:
-        a_n = algo.to_norm_action(d.action)
+        a_n = algo.to_norm_action(act_c)
         target = torch.from_numpy(a_n.astype(np.float32))
     else:
-        a_n = d.action_discrete.astype(np.int64)
+        a_n = act_d.astype(np.int64)
         target = torch.from_numpy(a_n)
     if isinstance(algo, BiAC):
         lead = lead_inputs(algo, d, a_n)
