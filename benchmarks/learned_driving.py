@@ -12,6 +12,11 @@ Targets (highway-merge-v0): at-fault collisions per episode <= 0.2, throughput >
 mean speed <= the road's limit, MAPPO-L's final training cost within its limit; intersection
 and roundabout: at-fault collisions <= idm's + 0.2, throughput >= 0.8 x idm's.
 
+``--action-base idm`` (default) trains and evaluates in the residual layout (the policy
+corrects idm's command, config ``action_base``; docs/learners/imitation.md), ``none`` in the
+plain one; ``--rl-lr-scale`` scales the actor's and critics' learning rates after the warm
+start. Both are recorded per run.
+
 Usage: ``python benchmarks/learned_driving.py --out docs/learners [--steps N]``. The budget
 is printed and recorded; the issue's default budget (``rarl-safe train`` without --steps) did
 not fit the session that produced the committed figures, which says so.
