@@ -256,7 +256,8 @@ def main() -> None:
             results.append({"scenario": scenario, "method": method, "steps": steps,
                             "action_base": args.action_base,
                             "rl_lr_scale": args.rl_lr_scale,
-                            "init": "pretrain (idm expert, DAgger)", "wall_s":
+                            "init": "pretrain (idm expert, DAgger)",
+                            "warm_start": res.get("warm_start"), "wall_s":
                             time.perf_counter() - t1, "cost_limit": limit, "final": ev,
                             "idm": idm, "pretrain_clone": pre["clone"],
                             "pretrain_expert": pre["expert"],

@@ -141,6 +141,14 @@ def _bc_actor(actor: Any, x: torch.Tensor, target: torch.Tensor, continuous: boo
     if continuous:
         with torch.no_grad():
             actor.log_std.fill_(WARM_LOG_STD)
+        if not bool(target.any()):
+            # every label is a zero correction (action_base 'idm', idm expert): the exact
+            # solution is a zero output layer (residual policy learning starts there, Silver
+            # et al. 2018); a fitted near-zero output perturbs idm off the demo states
+            with torch.no_grad():
+                actor.net.head.weight.zero_()
+                actor.net.head.bias.zero_()
+            return 0.0
 
     def loss(mb: torch.Tensor) -> torch.Tensor:
         dist = actor.dist_from_features(actor.features(x[mb]))

@@ -118,3 +118,33 @@ def test_residual_clone_drives_like_idm_before_rl(tmp_path: Path) -> None:
     assert idm["mean_speed_mps"] > 5.0
     assert got["collisions_at_fault"] <= idm["collisions_at_fault"]
     assert abs(got["mean_speed_mps"] - idm["mean_speed_mps"]) <= 0.5, (got, idm)
+
+
+def test_zero_corrections_give_a_zero_output_layer() -> None:
+    """Demonstrations of the idm expert in the residual layout: the actor's output layer is
+    set to exactly zero (the policy's mean *is* idm), not fitted to near zero."""
+    import dataclasses
+
+    from rarl_safe.learners.rollout import env_spec_of
+    from rarl_safe.learners.run import make_algorithm
+    from rarl_safe.learners.warmstart import warm_start
+
+    spec = RunSpec("mappo", TOY_SCENARIO, "medium", False, 0, 1, 1, 1)
+    env = build_env(TOY_SCENARIO, demand="medium", seed=0, shield=False,
+                    action_type="continuous", episode_s=1.0, av_share=0.3,
+                    intervention_cost=0.0)
+    config = dataclasses.replace(method_config(spec), action_base="idm")
+    algo = make_algorithm(spec, config, env, 0)
+    n, dim = 50, env_spec_of(env).obs_dim
+    rng = np.random.default_rng(0)
+    label = np.column_stack([rng.uniform(-3, 2, n), np.zeros(n)])
+    d = Demos(obs=rng.normal(size=(n, dim)).astype(np.float32), risk=np.zeros(n),
+              keys=np.arange(n) % 5, step=np.arange(n) // 5, order_key=np.zeros(n),
+              action=label, action_discrete=np.zeros(n, np.int64), rewards=np.ones(n),
+              reward_terms=np.zeros((n, 5)), costs=np.zeros(n), done=np.zeros(n, bool),
+              context=np.zeros(n, np.int64), base_action=label.copy())
+    out = warm_start(algo, d, epochs=2)
+    assert out["bc"] == 0.0
+    mean = algo.act(AgentBatch(d.obs, d.obs, d.risk, d.keys, d.order_key, ids=()),
+                    deterministic=True).actions
+    assert np.all(mean == 0.0)
