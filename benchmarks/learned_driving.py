@@ -133,7 +133,8 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
                     xs = x[4:]
                 axes[i, j].plot(xs, y, marker="." if len(y) < 15 else None,
                                 color=COLORS.get(r["method"], "k"),
-                                ls="-" if r.get("action_base", "none") == "idm" else "--",
+                                ls=(":" if r.get("rl_lr_scale", 1.0) != 1.0 else
+                                    "-" if r.get("action_base", "none") == "idm" else "--"),
                                 label=f"{r['method']} {_variant(r)} ({r['steps']} steps)")
                 axes[i, j].set_title(f"{fam}: {label}", fontsize=8)
         for j, (k, _) in enumerate(keys):
@@ -149,6 +150,9 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
 def _variant(r: dict[str, Any]) -> str:
     """The run's action layout (and a scaled RL learning rate, if any)."""
     out = str(r.get("action_base", "none"))
+    if out == "idm":  # the warm start's actor: exact zero output layer, or a near-zero fit
+        ws = r.get("warm_start") or {}
+        out += " (zero layer)" if ws.get("bc") == 0.0 else " (fitted)"
     scale = r.get("rl_lr_scale", 1.0)
     return out if scale == 1.0 else f"{out}, lr x{scale:g}"
 
