@@ -271,6 +271,16 @@ def _check_subset(what: str, values: Sequence[str], allowed: Sequence[str]) -> N
 STANDARD_ENV_STEPS = 24_000
 #: Evaluations along training of a ``standard`` run (the last one at the end).
 STANDARD_EVALUATIONS = 8
+#: The action layout of the comparison's runs (``CommonConfig.action_base``, the same for
+#: every method): corrections to idm's command, so that a warm-started policy drives
+#: exactly like its idm expert before any RL (the plain clone of idm collides several times
+#: per evaluation episode: docs/learners/imitation.md) and RL starts from policies that drive.
+COMPARISON_ACTION_BASE = "idm"
+
+
+def _with_action_base(overrides: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """``overrides`` with :data:`COMPARISON_ACTION_BASE` set for every method."""
+    return {m: {**overrides.get(m, {}), "action_base": COMPARISON_ACTION_BASE} for m in METHODS}
 
 PROFILES: dict[str, Profile] = {
     "smoke": Profile(
@@ -297,7 +307,8 @@ PROFILES: dict[str, Profile] = {
         # two seeds: the smallest number that gives a (wide) bootstrap interval
         seeds=2,
         # Exploration and replay warm-up scaled to the budget (the defaults assume 10^5+ steps).
-        config_overrides={"drarl": {"learning_starts": 250, "eps_decay_steps": 1000}},
+        config_overrides=_with_action_base(
+            {"drarl": {"learning_starts": 250, "eps_decay_steps": 1000}}),
         # every run from one shared imitation policy per family, so that the tables describe
         # policies that drive (2,000 RL steps alone leave random ones)
         warm_start=WarmStart(steps=1500),
@@ -313,11 +324,12 @@ PROFILES: dict[str, Profile] = {
                       eval_episodes=5, episode_s=60.0),
         demands=("medium",),
         # five: the fewest seeds whose 15 (seed, family) pairs let a paired test survive Holm
-        # over 16 rows (smallest exact p 6e-5); more do not fit 2 cores (docs/compare.md)
+        # over 16 rows (smallest p 1/20,001: sampled above 14 pairs); more do not fit 2 cores
+        # (docs/compare.md)
         seeds=5,
         # DRARL's exploration and replay warm-up scaled to the budget (defaults: 10^5+ steps)
-        config_overrides={"drarl": {"learning_starts": 1000,
-                                    "eps_decay_steps": STANDARD_ENV_STEPS // 2}},
+        config_overrides=_with_action_base({"drarl": {
+            "learning_starts": 1000, "eps_decay_steps": STANDARD_ENV_STEPS // 2}}),
         warm_start=WarmStart(steps=6000),
         scratch_methods=("drarl", "rarl-ac", "mappo"),
         reference_controller="idm",

@@ -4,6 +4,7 @@ to end with the real learners on a tiny grid (slow: several minutes on 2 cores).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -27,9 +28,14 @@ TINY = Profile(
 )
 
 
-def test_warm_started_compare_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+@pytest.mark.parametrize("action_base", ["none", "idm"])  # idm: the quick/standard layout
+def test_warm_started_compare_end_to_end(action_base: str, tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch,
                                          capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setitem(profiles.PROFILES, "smoke", TINY)
+    tiny = dataclasses.replace(TINY, config_overrides={
+        m: {**dict(TINY.config_overrides.get(m, {})), "action_base": action_base}
+        for m in TINY.methods})
+    monkeypatch.setitem(profiles.PROFILES, "smoke", tiny)
     out = tmp_path / "tiny"
     assert main(["compare", "--profile", "smoke", "--out", str(out), "--from-scratch"]) == 0
     printed = capsys.readouterr().out
@@ -41,6 +47,7 @@ def test_warm_started_compare_end_to_end(tmp_path: Path, monkeypatch: pytest.Mon
     assert len(results) == 8
     assert {r["spec"]["init"] for r in results} == {task.init_path()}
     assert all(r["warm_start"] for r in results)  # the fit's statistics: it happened
+    assert {r["config"]["action_base"] for r in results} == {action_base}
     scratch = [json.loads(p.read_text()) for p in (out / "scratch" / "runs").glob("*/result.json")]
     assert len(scratch) == 4 and {r["spec"]["init"] for r in scratch} == {None}
     # eq. 18's running sums are in every training episode's log row
