@@ -173,15 +173,23 @@ def test_warn_collisions_with_lane_changes_keep_stepping() -> None:
                collision_action="warn")
     rng = np.random.default_rng(0)
     removed: set[str] = set()
+    first_hit_s = 0.0
+    after_first_s = 5.0  # keep stepping this long after the first removal
     try:
         env.reset(seed=0)
-        while env.agents and env.world.time_s < 12.0:
+        # Lane-change mode 256 (SUMO refuses a change into an occupied place) makes the first
+        # collision of random driving come later than the 7.5 s of the original failure.
+        while env.agents and env.world.time_s < 120.0:
+            if removed and env.world.time_s > first_hit_s + after_first_s:
+                break
             acts = {a: np.array([rng.uniform(-6, 3), rng.uniform(-1, 1)]) for a in env.agents}
             _, _, term, _, info = env.step(acts)
             sc = env.world.scene
             assert sc is not None and not removed & set(sc.ids)
             hit = {a for a, i in info.items() if i["collided"]}
             assert all(term[a] for a in hit)
+            if hit and not removed:
+                first_hit_s = env.world.time_s
             removed |= hit
     finally:
         env.close()
