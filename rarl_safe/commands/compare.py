@@ -158,8 +158,13 @@ def _run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 130
     report = build_report(out, seed=args.report_seed)
+    # the reference controller is evaluated, not trained: counted apart from the learners
+    reference = [k for k in summary.outcomes if k.startswith("reference/")]
+    done_reference = sum(1 for k in reference if summary.outcomes[k].status == "done")
+    evaluated = f" (+ {done_reference} reference runs evaluated)" if reference else ""
     print(
-        f"compare: {summary.count('done')} runs trained, {summary.count('skipped')} already "
+        f"compare: {summary.count('done') - done_reference} runs trained{evaluated}, "
+        f"{summary.count('skipped')} already "
         f"finished, {len(summary.failed)} failed, wall {time.monotonic() - start:.0f} s; "
         f"tables in {out / 'tables'}, plots in {out / 'plots'}, findings in {out / 'README.md'}"
     )

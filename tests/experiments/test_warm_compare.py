@@ -39,7 +39,9 @@ def test_warm_started_compare_end_to_end(action_base: str, tmp_path: Path,
     out = tmp_path / "tiny"
     assert main(["compare", "--profile", "smoke", "--out", str(out), "--from-scratch"]) == 0
     printed = capsys.readouterr().out
-    assert "12 runs trained" in printed  # the grid's 8 and the from-scratch arm's 4
+    # the grid's 8 and the from-scratch arm's 4; idm's 2 evaluated on the same seeds
+    assert "12 runs trained (+ 2 reference runs evaluated), 0 already finished, 0 failed" \
+        in printed
     # one warm start, and every run of the grid fitted to it (path relative to DIR)
     (task,) = TINY.pretrain_tasks()
     assert (out / task.init_path() / "demos.npz").is_file()
