@@ -45,34 +45,34 @@ SCRIPT = HERE / "train_throughput.py"
 METHODS = ("drarl", "rarl-ac", "mappo-l", "macpo", "biac", "mappo")
 
 
+def _script_json(root: Path, args: list[str], prefix: str, what: str,
+                 timeout_s: int) -> dict[str, Any]:
+    """Run ``train_throughput.py ARGS`` with ``root`` first on the path; the JSON of its last
+    output line starting with ``prefix``."""
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run([sys.executable, str(SCRIPT), *args], env=env, cwd=root,
+                         capture_output=True, text=True, timeout=timeout_s)
+    if out.returncode != 0:
+        raise RuntimeError(f"{what} failed under {root.name}:\n{out.stderr[-3000:]}")
+    line = next(x for x in reversed(out.stdout.splitlines()) if x.startswith(prefix))
+    got: dict[str, Any] = json.loads(line[len(prefix):])
+    return got
+
+
 def run_row(root: Path, method: str, shield: bool, share: float, steps: int,
             warmup_s: float) -> dict[str, Any]:
     """One row measured by ``train_throughput.py --row`` with ``root`` first on the path."""
-    env = dict(os.environ, PYTHONPATH=str(root))
-    cmd = [sys.executable, str(SCRIPT), "--row", method, "on" if shield else "off",
-           f"{share}", "--steps", str(steps), "--warmup-s", str(warmup_s)]
-    out = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True, timeout=1800)
-    if out.returncode != 0:
-        raise RuntimeError(f"row {method} shield={shield} failed under {root.name}:\n"
-                           f"{out.stderr[-3000:]}")
-    line = next(x for x in reversed(out.stdout.splitlines()) if x.startswith("ROW "))
-    got: dict[str, Any] = json.loads(line[4:])
-    return got
+    args = ["--row", method, "on" if shield else "off", f"{share}", "--steps", str(steps),
+            "--warmup-s", str(warmup_s)]
+    return _script_json(root, args, "ROW ", f"row {method} shield={shield}", 1800)
 
 
 def calibrate_row(root: Path, method: str, shield: bool, first: float, steps: int,
                   warmup_s: float) -> dict[str, Any]:
     """The share giving about 10 agents under the build at ``root`` (its own traffic)."""
-    env = dict(os.environ, PYTHONPATH=str(root))
-    cmd = [sys.executable, str(SCRIPT), "--calibrate-row", method, "on" if shield else "off",
-           f"{first}", "--steps", str(steps), "--warmup-s", str(warmup_s)]
-    out = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True, timeout=3600)
-    if out.returncode != 0:
-        raise RuntimeError(f"calibration {method} shield={shield} failed under {root.name}:\n"
-                           f"{out.stderr[-3000:]}")
-    line = next(x for x in reversed(out.stdout.splitlines()) if x.startswith("SHARE "))
-    got: dict[str, Any] = json.loads(line[6:])
-    return got
+    args = ["--calibrate-row", method, "on" if shield else "off", f"{first}", "--steps",
+            str(steps), "--warmup-s", str(warmup_s)]
+    return _script_json(root, args, "SHARE ", f"calibration {method} shield={shield}", 3600)
 
 
 def shares_from(path: Path) -> dict[tuple[str, bool], float]:
